@@ -12,11 +12,15 @@ from numpy.testing import assert_allclose
 
 pytest.importorskip("stable_baselines3")
 
+from ppo_cases import synthetic_keypoints
+
 from trajbench.planners.ppo.config import ABLATIONS, JOINT_STEP_MAX, RewardConfig
 from trajbench.planners.ppo.kinematics import ArmLengths, manipulability, yoshikawa
-from trajbench.planners.ppo.reference import fd_weights
+from trajbench.planners.ppo.reference import NormalisedReference, fd_weights
 from trajbench.planners.ppo.reward import (
+    Interactions,
     Reward,
+    RewardBatch,
     arrival_bonus,
     energy_reward,
     improved_l1,
@@ -27,6 +31,7 @@ from trajbench.planners.ppo.reward import (
     velocity_barrier,
 )
 from trajbench.robot import load_profile
+from trajbench.types import Keypoints
 
 TOL = 1e-12
 ONES = np.ones(4)
@@ -121,28 +126,61 @@ def test_fd_weights_match_textbook_stencils() -> None:
     assert fd_weights(x, 0.0, 3) @ (2 * x**3 - x) == pytest.approx(12.0, rel=1e-9)
 
 
+def _one(reward: Reward, grid_index: int, q: np.ndarray, derivs: np.ndarray) -> RewardBatch:
+    """The reward of one interaction at ``grid_index`` with angles q and (v, a, j) = derivs."""
+    tau = reward.reference.tau[[grid_index]]
+    batch = Interactions(np.array([grid_index]), tau, tau, q[None], np.zeros((1, 5)),
+                         *(d[None] for d in derivs))  # fmt: skip
+    return reward(batch)
+
+
+def _reference(keypoints: Keypoints) -> NormalisedReference:
+    return NormalisedReference(keypoints, load_profile().limits, substeps=2)
+
+
 def test_reward_weighs_terms_eq7() -> None:
     limits = load_profile().limits
     arm = ArmLengths.from_defaults()
     config = RewardConfig()
-    reward = Reward(config, limits, arm)
     q = (limits.q_min + limits.q_max) / 2
+    error = np.array([0.0, 0.02, 0.0, 0.0])
+    kps = Keypoints(np.array([0.0, 1.0, 2.0]), np.stack([q, q, q]), "rest/1")  # Q_ref = q
+    reward = Reward(config, _reference(kps), arm)
+    final = reward.reference.keypoint_index[-1]
     derivs = np.stack([limits.v_safe * 0.5, limits.a_max * 0.1, limits.j_max * 0.1])
-    keypoint = q + np.array([0.0, 0.02, 0.0, 0.0])
-    step = reward(q, derivs, q + 0.01, keypoint, final=True)
-    t = step.terms
-    assert t["track"] == pytest.approx(tracking_reward(-0.01 * ONES, JOINT_STEP_MAX, 0.1))
+    step = _one(reward, final, q + error, derivs)
+    t = {name: float(v[0]) for name, v in step.terms.items()}
+    assert t["track"] == pytest.approx(tracking_reward(error, JOINT_STEP_MAX, 0.1))
     assert t["key"] == pytest.approx((3 + (0.05 - 0.02) / 0.04) / 4)
     assert t["bonus"] == 0.0 and t["velocity"] == 0.0
     assert t["smooth"] == pytest.approx(math.exp(-(0.01 + 0.1)))
-    assert t["manip"] == pytest.approx(manipulability(q[None], arm)[0])
+    assert t["manip"] == pytest.approx(manipulability(q + error, arm))
     expected = (
         config.w_track * t["track"] + config.w_hard * t["key"] + config.w_smooth * t["smooth"]
         + config.w_jerk * t["jerk"] + config.w_vel * t["velocity"] + config.w_manip * t["manip"]
         + config.w_energy * t["energy"]
     )  # fmt: skip
-    assert step.total == pytest.approx(expected, rel=1e-12)
-    assert not step.exceeded_v_max
+    assert step.total[0] == pytest.approx(expected, rel=1e-12)
+    assert not step.terminal[0]
+    between = _one(reward, final - 1, q, derivs)
+    assert between.terms["key"][0] == 0.0 and between.terms["bonus"][0] == 0.0, "not a keypoint"
+
+
+def test_reward_of_a_batch_is_the_reward_of_each_interaction() -> None:
+    limits = load_profile().limits
+    reward = Reward(RewardConfig(), _reference(synthetic_keypoints()), ArmLengths.from_defaults())
+    rng = np.random.default_rng(4)
+    shape = (3, 7)
+    grid = rng.integers(reward.reference.size, size=shape)
+    q = reward.reference.q_grid[grid] + rng.normal(0, 0.02, (*shape, 4))
+    derivs = [rng.normal(0, 1, (*shape, 4)) * s for s in (limits.v_max, limits.a_max, limits.j_max)]
+    batch = reward(Interactions(grid, reward.reference.tau[grid], reward.reference.tau[grid], q,
+                                np.zeros((*shape, 5)), *derivs))  # fmt: skip
+    assert batch.total.shape == shape and batch.terminal.any() and not batch.terminal.all()
+    for i, j in np.ndindex(*shape):
+        one = _one(reward, int(grid[i, j]), q[i, j], np.stack([d[i, j] for d in derivs]))
+        assert_allclose(batch.total[i, j], one.total[0], rtol=TOL, err_msg=f"interaction {i, j}")
+        assert batch.terminal[i, j] == one.terminal[0]
 
 
 def _active(config: RewardConfig) -> set[str]:
@@ -164,10 +202,21 @@ def test_ablations_switch_the_right_terms_off() -> None:
 
 def test_v_max_ends_the_episode_only_with_the_barrier() -> None:
     limits = load_profile().limits
-    q = (limits.q_min + limits.q_max) / 2
+    ref = _reference(synthetic_keypoints())
+    q = ref.q_grid[1]
     derivs = np.stack([limits.v_max * 1.5, np.zeros(4), np.zeros(4)])
     arm = ArmLengths.from_defaults()
-    on = Reward(ABLATIONS["full"], limits, arm)(q, derivs, q, None, final=False)
-    off = Reward(ABLATIONS["tracking+smooth+jerk"], limits, arm)(q, derivs, q, None, final=False)
-    assert on.exceeded_v_max and on.terms["velocity"] == -ABLATIONS["full"].velocity_penalty
-    assert not off.exceeded_v_max
+    on = _one(Reward(ABLATIONS["full"], ref, arm), 1, q, derivs)
+    off = _one(Reward(ABLATIONS["tracking+smooth+jerk"], ref, arm), 1, q, derivs)
+    assert on.terminal[0] and on.terms["velocity"][0] == -ABLATIONS["full"].velocity_penalty
+    assert not off.terminal[0]
+
+
+def test_reward_batches_check_their_shapes() -> None:
+    from trajbench.errors import InputError
+
+    with pytest.raises(InputError, match=r"interactions\.q"):
+        Interactions(np.zeros(3, int), np.zeros(3), np.zeros(3), np.zeros((3, 3)),
+                     np.zeros((3, 5)), *(np.zeros((3, 4)),) * 3)  # fmt: skip
+    with pytest.raises(InputError, match=r"reward\.terminal"):
+        RewardBatch(np.zeros(3), {"track": np.zeros(3)}, np.zeros(2, bool))

@@ -15,6 +15,8 @@ import math
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from trajbench.planners.ppo.config import PPOHyperparameters
+
 
 class EpisodeStepDecay:
     """Learning rate that decays by a factor every ``every`` episodes (picklable).
@@ -85,6 +87,14 @@ class TrainingMonitor(BaseCallback):
         self.entropy_history: list[float] = []
         self.ent_coef_history: list[float] = []
 
+    @classmethod
+    def for_settings(
+        cls, schedule: EpisodeStepDecay, ppo: PPOHyperparameters, action_dim: int
+    ) -> TrainingMonitor:
+        """The monitor of ``ppo``'s budget and eq. 5 settings for an action of ``action_dim``."""
+        return cls(schedule, ppo.episodes, ppo.target_entropy_per_dim * action_dim,
+                   ppo.ent_adapt_rate, ppo.ent_coef_bounds)  # fmt: skip
+
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
             episode = info.get("episode")
@@ -100,6 +110,10 @@ class TrainingMonitor(BaseCallback):
         with th.no_grad():
             tensor = th.as_tensor(obs.reshape(-1, obs.shape[-1]), device=policy.device)
             entropy = float(policy.get_distribution(tensor).entropy().mean())
+        self.adapt_entropy(entropy)
+
+    def adapt_entropy(self, entropy: float) -> None:
+        """Eq. 5 after a rollout whose states have mean policy entropy ``entropy`` [nats]."""
         coef = adapted_entropy_coefficient(
             float(self.model.ent_coef), entropy, self.target_entropy, self.rate, self.bounds
         )

@@ -19,6 +19,17 @@ JOINT_STEP_MAX = 0.087
 SAMPLING_MODES = ("random", "ordered")
 """How an episode visits the time grid: Algorithm 1 line 8 (random t) or a time-ordered rollout."""
 
+LOOPS = ("batched", "stepwise")
+"""Training loops: a whole rollout evaluated as one batch, or stable-baselines3's own loop that
+steps the environment one interaction at a time (``docs/ppo.md`` §6)."""
+
+ALGORITHM1_BATCH = 128
+"""Interactions per episode and per PPO update in Algorithm 1 (Table 1's batch size)."""
+
+PAPER_EPOCHS = 10
+"""Optimisation epochs per update of the batched ``paper`` profile (not in Table 1; our choice,
+``docs/ppo.md`` §6)."""
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -96,6 +107,9 @@ class EnvConfig:
             the grid).
         time_step_max: largest time correction per action, in normalised time (t / duration).
         joint_step_max: largest joint correction per action [rad] (±0.087 in Algorithm 1).
+        episode_length: interactions of a ``"random"`` episode before it is truncated; None
+            means the training-grid size M. A time-ordered episode is always one pass over the
+            grid, so ``"ordered"`` does not use it.
     """
 
     sampling: str = "random"
@@ -103,6 +117,7 @@ class EnvConfig:
     substeps: int = 4
     time_step_max: float = 0.01
     joint_step_max: float = JOINT_STEP_MAX
+    episode_length: int | None = None
 
     def __post_init__(self) -> None:
         if self.sampling not in SAMPLING_MODES:
@@ -120,6 +135,13 @@ class EnvConfig:
         if not self.joint_step_max > 0:
             raise InputError(
                 f"must be > 0, got {self.joint_step_max!r}", field="env.joint_step_max"
+            )
+        if self.episode_length is not None and not (
+            isinstance(self.episode_length, int) and self.episode_length >= 1
+        ):
+            raise InputError(
+                f"must be None or an integer >= 1, got {self.episode_length!r}",
+                field="env.episode_length",
             )
 
 
@@ -143,10 +165,16 @@ class PPOHyperparameters:
         log_std_init: the trainable base of log σ (eq. 6), in normalised action units.
         log_std_bounds: (min, max) clamp of the state-dependent log σ.
         batch_size: minibatch size.
-        n_steps: environment steps per rollout.
+        n_steps: environment steps per rollout (one PPO update each).
         n_epochs: optimisation epochs per rollout.
-        episodes: training episodes per seed.
+        episodes: training budget per seed. With ``loop="stepwise"``: completed episodes. With
+            ``loop="batched"``: rollouts of ``n_steps`` interactions, i.e. PPO updates (Algorithm
+            1's episodes when ``n_steps`` equals the episode length).
         seeds: independently trained seeds (seed, seed + 1, ...); the best is planned with.
+        loop: ``"batched"`` (each rollout evaluated as one batch: one network call on the
+            training grid, one NumPy call for the rewards) or ``"stepwise"`` (stable-baselines3's
+            own rollout loop, one environment step and one network call per interaction).
+        fused_adam: use Adam's fused CPU kernel (the same update rule in fewer kernel calls).
     """
 
     net_arch: tuple[int, ...] = (256, 256)
@@ -168,8 +196,12 @@ class PPOHyperparameters:
     n_epochs: int = 10
     episodes: int = 1000
     seeds: int = 3
+    loop: str = "batched"
+    fused_adam: bool = False
 
     def __post_init__(self) -> None:
+        if self.loop not in LOOPS:
+            raise InputError(f"unknown loop {self.loop!r}; valid: {LOOPS}", field="ppo.loop")
         if self.activation not in ("relu", "tanh"):
             raise InputError(
                 f"unknown activation {self.activation!r}; valid: relu, tanh", field="ppo.activation"
@@ -244,36 +276,68 @@ ABLATIONS: dict[str, RewardConfig] = {
 """Table 4's reward ablation. "tracking" keeps R_track and the keypoint term R_key (eqs. 8, 11);
 each row adds terms; "full" adds manipulability, acceleration energy and B(s) (eq. 16)."""
 
-PROFILES: dict[str, PPOConfig] = {
-    # Table 1's budget: 1000 episodes of the full grid, 3 seeds.
-    "paper": PPOConfig(profile="paper"),
-    # A budget for `trajbench run --planners all` on the demo data (see docs/ppo.md for figures).
+_STEPWISE = PPOHyperparameters(loop="stepwise")
+
+STEPWISE_PROFILES: dict[str, PPOConfig] = {
+    # Table 1's budget: 1000 episodes of the full grid, 3 seeds, rollouts of 1024 steps.
+    "paper": PPOConfig(ppo=_STEPWISE, profile="paper"),
     "quick": PPOConfig(
         env=EnvConfig(substeps=2),
-        ppo=PPOHyperparameters(n_steps=256, n_epochs=4, episodes=60, seeds=1),
+        ppo=replace(_STEPWISE, n_steps=256, n_epochs=4, episodes=60, seeds=1),
+        profile="quick",
+    ),
+    "test": PPOConfig(
+        env=EnvConfig(substeps=1),
+        ppo=replace(_STEPWISE, n_steps=64, batch_size=32, n_epochs=1, episodes=4, seeds=1),
+        profile="test",
+    ),
+}
+"""The profiles with stable-baselines3's own one-interaction-at-a-time loop (``loop="stepwise"``):
+episodes of M steps, several episodes per update."""
+
+_BATCHED = PPOHyperparameters(
+    n_steps=ALGORITHM1_BATCH, batch_size=ALGORITHM1_BATCH, n_epochs=PAPER_EPOCHS, fused_adam=True
+)
+
+PROFILES: dict[str, PPOConfig] = {
+    # Algorithm 1 and Table 1: 1000 episodes of 128 random-t interactions, one PPO update after
+    # each, 3 seeds.
+    "paper": PPOConfig(
+        env=EnvConfig(episode_length=ALGORITHM1_BATCH), ppo=_BATCHED, profile="paper"
+    ),
+    # A budget for `trajbench run --planners all` on the demo data (see docs/ppo.md for figures).
+    "quick": PPOConfig(
+        env=EnvConfig(substeps=2, episode_length=ALGORITHM1_BATCH),
+        ppo=replace(_BATCHED, n_epochs=4, episodes=20, seeds=1),
         profile="quick",
     ),
     # A short real run for the test suites (the planner contract test): seconds, not minutes.
     "test": PPOConfig(
-        env=EnvConfig(substeps=1),
-        ppo=PPOHyperparameters(n_steps=64, batch_size=32, n_epochs=1, episodes=4, seeds=1),
+        env=EnvConfig(substeps=1, episode_length=32),
+        ppo=replace(_BATCHED, n_steps=32, batch_size=32, n_epochs=1, episodes=4, seeds=1),
         profile="test",
     ),
 }
-"""Named budgets: ``quick`` (the default), ``paper`` and ``test`` (a few seconds, for tests)."""
+"""Named budgets: ``quick`` (the default), ``paper`` and ``test`` (a few seconds, for tests), all
+with the batched loop; :data:`STEPWISE_PROFILES` holds the same names for the stepwise loop."""
 
 
-def make_config(profile: str = "quick", ablation: str = "full", **env_overrides: Any) -> PPOConfig:
+def make_config(
+    profile: str = "quick", ablation: str = "full", *, loop: str = "batched", **env_overrides: Any
+) -> PPOConfig:
     """The config of a profile with a Table 4 ablation's reward.
 
     Args:
         profile: a key of :data:`PROFILES`.
         ablation: a key of :data:`ABLATIONS`.
+        loop: ``"batched"`` (:data:`PROFILES`) or ``"stepwise"`` (:data:`STEPWISE_PROFILES`).
         **env_overrides: fields of :class:`EnvConfig` to change (e.g. ``sampling="ordered"``).
 
     Raises:
-        InputError: on an unknown profile, ablation or field.
+        InputError: on an unknown profile, ablation, loop or field.
     """
+    if loop not in LOOPS:
+        raise InputError(f"unknown loop {loop!r}; valid: {LOOPS}", field="loop")
     if profile not in PROFILES:
         raise InputError(
             f"unknown PPO profile {profile!r}; valid: {sorted(PROFILES)}", field="profile"
@@ -282,7 +346,7 @@ def make_config(profile: str = "quick", ablation: str = "full", **env_overrides:
         raise InputError(
             f"unknown PPO ablation {ablation!r}; valid: {sorted(ABLATIONS)}", field="ablation"
         )
-    base = PROFILES[profile]
+    base = (PROFILES if loop == "batched" else STEPWISE_PROFILES)[profile]
     try:
         env = replace(base.env, **env_overrides)
     except TypeError as exc:

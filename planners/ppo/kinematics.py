@@ -82,17 +82,20 @@ def yoshikawa(q: NDArray, arm: ArmLengths) -> NDArray:
 
 
 def manipulability(q: NDArray, arm: ArmLengths) -> NDArray:
-    """Normalised Yoshikawa manipulability in [0, 1], shape (N,).
+    """Normalised Yoshikawa manipulability in [0, 1], one value per pose.
 
     Uses the closed form l1 l2 |sin θ3| |l1 sin θ2 + l2 sin(θ2 + θ3)| of :func:`yoshikawa` (the
     tests check that they agree), divided by l1 l2 (l1 + l2); it is evaluated at every
     environment step, where the closed form is about 20 times cheaper.
 
     Args:
-        q: joint angles [rad], shape (N, 4).
+        q: joint angles [rad], shape (..., 4).
         arm: segment lengths.
+
+    Returns:
+        Shape (...) of ``q`` without its last axis.
     """
-    q = np.atleast_2d(q)
+    q = np.asarray(q)
     l1, l2 = arm.upper_arm, arm.forearm
-    radius = np.abs(l1 * np.sin(q[:, 1]) + l2 * np.sin(q[:, 1] + q[:, 2]))
-    return np.abs(np.sin(q[:, 2])) * radius / (l1 + l2)
+    radius = np.abs(l1 * np.sin(q[..., 1]) + l2 * np.sin(q[..., 1] + q[..., 2]))
+    return np.abs(np.sin(q[..., 2])) * radius / (l1 + l2)

@@ -77,6 +77,17 @@ class Stencils:
         """
         return self.weights[:, i, :] @ values[self.index[i]]
 
+    def apply_nodes(self, i: NDArray, node_values: NDArray) -> NDArray:
+        """Velocity, acceleration and jerk at many grid points at once, shape S + (3, 4).
+
+        Args:
+            i: grid indices (unpadded), int, any shape S.
+            node_values: positions [rad] at each point's stencil nodes ``index[i]`` (offsets
+                :data:`STENCIL_OFFSETS`), shape S + (6, 4).
+        """
+        w = np.moveaxis(self.weights[:, i, :], 0, -2)  # S + (3, 6)
+        return w @ node_values
+
 
 class NormalisedReference:
     """The reference trajectory Q_ref of one trial, normalised, on its training grid.

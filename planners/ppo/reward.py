@@ -1,23 +1,40 @@
-"""The multi-objective reward (eqs. 7-11 and 16), one function a term.
+"""The multi-objective reward (eqs. 7-11 and 16), one function a term, evaluated on batches.
 
-Every term takes one state's values for the four joints (arrays of shape (4,)) and returns a
-float; :class:`Reward` weighs them by a :class:`~trajbench.planners.ppo.config.RewardConfig`
-(eq. 7). The exact formulas, as reconstructed, are in ``docs/ppo.md`` §3.
+Every term takes arrays whose last axis holds the four joints (shape (..., 4)) and returns one value
+per interaction (shape (...)); a single interaction is the shape (4,) case. :class:`Reward` weighs
+the terms by a :class:`~trajbench.planners.ppo.config.RewardConfig` (eq. 7). The exact formulas,
+as reconstructed, are in ``docs/ppo.md`` §3.
+
+The environments call a reward through one interface, :class:`BatchReward`: a function of a batch
+of :class:`Interactions` (time, corrected angles, action and the derivatives the environment took
+there) that returns a :class:`RewardBatch`. Any reward written that way serves both the
+one-interaction-at-a-time environment and the batched training loop (``docs/ppo.md`` §2.2).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from trajbench.errors import InputError
 from trajbench.planners.ppo.config import RewardConfig
 from trajbench.planners.ppo.kinematics import ArmLengths, manipulability
-from trajbench.types import Limits
+from trajbench.planners.ppo.reference import NormalisedReference
+from trajbench.types import N_JOINTS
 
 TERMS = ("track", "key", "smooth", "jerk", "velocity", "manip", "energy", "bonus")
 """Names of the reward terms, in the order of eq. 7 and eq. 16."""
+
+ACTION_DIM = 1 + N_JOINTS
+"""Action size: [Δτ, Δθ1..Δθ4] (eq. 13)."""
+
+
+def _mean_over_joints(x: NDArray) -> NDArray:
+    return np.mean(x, axis=-1)
 
 
 def improved_l1(x: NDArray, delta: float) -> NDArray:
@@ -26,113 +43,206 @@ def improved_l1(x: NDArray, delta: float) -> NDArray:
     return np.where(ax < delta, 0.5 * x**2 / delta, ax - 0.5 * delta)
 
 
-def tracking_reward(error: NDArray, scale: float, delta: float) -> float:
+def tracking_reward(error: NDArray, scale: float, delta: float) -> NDArray:
     """R_track (eq. 8): minus the mean improved L1 of the tracking error.
 
     Args:
-        error: corrected minus reference angle [rad], shape (4,).
+        error: corrected minus reference angle [rad], shape (..., 4).
         scale: error scale [rad].
         delta: width of the quadratic zone, in units of ``scale``.
+
+    Returns:
+        One value per interaction, shape (...).
     """
-    return -float(np.mean(improved_l1(np.asarray(error) / scale, delta)))
+    return -_mean_over_joints(improved_l1(np.asarray(error) / scale, delta))
 
 
 def smoothness_reward(
     acc: NDArray, jerk: NDArray, a_max: NDArray, j_max: NDArray, eta: float
-) -> float:
+) -> NDArray:
     """R_smooth (eq. 9): exp(-(mean (a/a_max)² + η · mean |j/j_max|)).
 
     Args:
-        acc: accelerations [rad/s²], shape (4,).
-        jerk: jerks [rad/s³], shape (4,).
+        acc: accelerations [rad/s²], shape (..., 4).
+        jerk: jerks [rad/s³], shape (..., 4).
         a_max: acceleration limits [rad/s²], shape (4,).
         j_max: jerk limits [rad/s³], shape (4,).
         eta: weight of the jerk part.
+
+    Returns:
+        One value per interaction in (0, 1], shape (...).
     """
-    a2 = float(np.mean((np.asarray(acc) / a_max) ** 2))
-    j1 = float(np.mean(np.abs(np.asarray(jerk) / j_max)))
-    return float(np.exp(-(a2 + eta * j1)))
+    a2 = _mean_over_joints((np.asarray(acc) / a_max) ** 2)
+    j1 = _mean_over_joints(np.abs(np.asarray(jerk) / j_max))
+    return np.exp(-(a2 + eta * j1))
 
 
-def jerk_reward(jerk: NDArray, j_max: NDArray) -> float:
-    """R_jerk: -mean (j/j_max)², the minimum-jerk cost density (jerk [rad/s³], shape (4,))."""
-    return -float(np.mean((np.asarray(jerk) / j_max) ** 2))
+def jerk_reward(jerk: NDArray, j_max: NDArray) -> NDArray:
+    """R_jerk: -mean (j/j_max)², the minimum-jerk cost density (jerk [rad/s³], (..., 4))."""
+    return -_mean_over_joints((np.asarray(jerk) / j_max) ** 2)
 
 
 def velocity_barrier(
     vel: NDArray, v_safe: NDArray, v_max: NDArray, penalty: float
-) -> tuple[float, bool]:
+) -> tuple[NDArray, NDArray]:
     """R_velocity (eq. 10), the piecewise safety barrier, and whether V_max was exceeded.
 
     Per joint u = |v|: 0 for u <= V_safe; -((u - V_safe)/(V_max - V_safe))² up to V_max; the
     mean over joints is returned. Any u > V_max (eq. 10's -∞) gives -``penalty`` and True.
 
     Args:
-        vel: velocities [rad/s], shape (4,).
+        vel: velocities [rad/s], shape (..., 4).
         v_safe: comfortable speeds [rad/s], shape (4,).
         v_max: speed limits [rad/s], shape (4,).
         penalty: the finite stand-in for -∞ (positive).
+
+    Returns:
+        (values, exceeded), both of shape (...).
     """
     u = np.abs(np.asarray(vel))
-    if (u > v_max).any():
-        return -float(penalty), True
+    exceeded = (u > v_max).any(axis=-1)
     band = np.maximum(v_max - v_safe, np.finfo(float).tiny)
     over = np.clip((u - v_safe) / band, 0.0, None)
-    return -float(np.mean(over**2)), False
+    return np.where(exceeded, -float(penalty), -_mean_over_joints(over**2)), exceeded
 
 
 def keypoint_reward(
     error: NDArray, hit_tol: float, near_tol: float, hit: float, miss: float
-) -> float:
+) -> NDArray:
     """R_key (eq. 11), three stages per joint, averaged over joints.
 
     |e| <= hit_tol: +hit; hit_tol < |e| <= near_tol: linear from +hit down to 0;
     |e| > near_tol: -miss.
 
     Args:
-        error: angle minus keypoint [rad], shape (4,).
+        error: angle minus keypoint [rad], shape (..., 4).
         hit_tol: stage-1 threshold [rad].
         near_tol: stage-2 threshold [rad].
         hit: stage-1 reward.
         miss: stage-3 penalty (positive).
+
+    Returns:
+        One value per interaction, shape (...).
     """
     e = np.abs(np.asarray(error))
     graded = hit * (near_tol - e) / (near_tol - hit_tol)
     r = np.where(e <= hit_tol, hit, np.where(e <= near_tol, graded, -miss))
-    return float(np.mean(r))
+    return _mean_over_joints(r)
 
 
-def energy_reward(acc: NDArray, a_max: NDArray) -> float:
-    """R_energy (eq. 16): -mean (a/a_max)², the acceleration energy (acc [rad/s²], shape (4,))."""
-    return -float(np.mean((np.asarray(acc) / a_max) ** 2))
+def energy_reward(acc: NDArray, a_max: NDArray) -> NDArray:
+    """R_energy (eq. 16): -mean (a/a_max)², the acceleration energy (acc [rad/s²], (..., 4))."""
+    return -_mean_over_joints((np.asarray(acc) / a_max) ** 2)
 
 
-def arrival_bonus(error: NDArray, tol: float, bonus: float) -> float:
-    """B(s) (eq. 16): ``bonus`` when every joint is within ``tol`` [rad] of the final keypoint."""
-    return float(bonus) if float(np.max(np.abs(error))) <= tol else 0.0
+def arrival_bonus(error: NDArray, tol: float, bonus: float) -> NDArray:
+    """B(s) (eq. 16): ``bonus`` when every joint is within ``tol`` [rad] of the final keypoint.
+
+    Args:
+        error: angle minus final keypoint [rad], shape (..., 4).
+        tol: largest error of every joint [rad].
+        bonus: the bonus.
+    """
+    return np.where(np.max(np.abs(error), axis=-1) <= tol, float(bonus), 0.0)
 
 
 @dataclass(frozen=True)
-class StepReward:
-    """One step's reward: the weighted total, every unweighted term, and the V_max flag."""
+class Interactions:
+    """A batch of interactions with one trial's reference, any leading shape ``S`` (e.g. (N,)
+    interactions, or (copies, N)).
 
-    total: float
-    terms: dict[str, float]
-    exceeded_v_max: bool
+    The environment fills every field: the state's grid point and times, the corrected angles of
+    Algorithm 1 (lines 11-17), the clipped action, and the derivatives it took at each interaction
+    by its finite-difference rule (``docs/ppo.md`` §2.1).
+
+    Attributes:
+        grid_index: training-grid index of each state, int, shape S.
+        tau: the state's normalised time t / T, shape S.
+        tau_corrected: the corrected normalised time τ' = clip(τ + Δτ, 0, 1), shape S.
+        q: corrected joint angles [rad], shape S + (4,).
+        action: the action clipped to [-1, 1] (normalised units), shape S + (5,).
+        velocity: joint velocities [rad/s], shape S + (4,).
+        acceleration: joint accelerations [rad/s²], shape S + (4,).
+        jerk: joint jerks [rad/s³], shape S + (4,).
+    """
+
+    grid_index: NDArray
+    tau: NDArray
+    tau_corrected: NDArray
+    q: NDArray
+    action: NDArray
+    velocity: NDArray
+    acceleration: NDArray
+    jerk: NDArray
+
+    def __post_init__(self) -> None:
+        shape = np.shape(self.grid_index)
+        expected = {
+            "tau": shape,
+            "tau_corrected": shape,
+            "q": (*shape, N_JOINTS),
+            "action": (*shape, ACTION_DIM),
+            "velocity": (*shape, N_JOINTS),
+            "acceleration": (*shape, N_JOINTS),
+            "jerk": (*shape, N_JOINTS),
+        }
+        for name, want in expected.items():
+            got = np.shape(getattr(self, name))
+            if got != want:
+                raise InputError(f"shape {got}, expected {want}", field=f"interactions.{name}")
+
+
+@dataclass(frozen=True)
+class RewardBatch:
+    """The reward of every interaction of a batch (leading shape ``S`` of the input).
+
+    Attributes:
+        total: the weighted reward, shape S.
+        terms: every unweighted term by name, each of shape S.
+        terminal: True where the interaction ends its episode (eq. 10's -∞ branch), shape S.
+    """
+
+    total: NDArray
+    terms: dict[str, NDArray]
+    terminal: NDArray
+
+    def __post_init__(self) -> None:
+        shape = np.shape(self.total)
+        for name, values in {**self.terms, "terminal": self.terminal}.items():
+            if np.shape(values) != shape:
+                raise InputError(
+                    f"shape {np.shape(values)}, expected {shape}", field=f"reward.{name}"
+                )
+
+
+class BatchReward(Protocol):
+    """A reward evaluated on a whole batch of interactions in one call."""
+
+    def __call__(self, batch: Interactions) -> RewardBatch:
+        """The reward of every interaction in ``batch``, of the batch's leading shape."""
+        ...
+
+
+RewardFactory = Callable[[RewardConfig, NormalisedReference, ArmLengths], BatchReward]
+"""Builds a trial's reward from its settings, reference (keypoints, limits, grid) and arm."""
 
 
 class Reward:
-    """The weighted sum of eq. 7 (with eq. 16's terms) for one trial's limits.
+    """The weighted sum of eq. 7 (with eq. 16's terms) for one trial, on batches.
 
     Args:
         config: weights and thresholds.
-        limits: the joint limits (a_max, j_max normalise; V_safe, V_max form the barrier).
+        reference: the trial's reference: its limits (a_max, j_max normalise; V_safe, V_max form
+            the barrier), its keypoints and their grid points, Q_ref on the grid.
         arm: segment lengths for the manipulability term.
     """
 
-    def __init__(self, config: RewardConfig, limits: Limits, arm: ArmLengths) -> None:
+    def __init__(
+        self, config: RewardConfig, reference: NormalisedReference, arm: ArmLengths
+    ) -> None:
         self.config = config
-        self.limits = limits
+        self.reference = reference
+        self.limits = reference.limits
         self.arm = arm
         self.weights = {
             "track": config.w_track,
@@ -144,44 +254,39 @@ class Reward:
             "energy": config.w_energy,
             "bonus": 1.0 if config.arrival_bonus > 0 else 0.0,
         }
+        size = reference.size
+        self._is_keypoint = np.zeros(size, dtype=bool)
+        self._is_keypoint[reference.keypoint_index] = True
+        self._keypoint_q = np.zeros((size, N_JOINTS))
+        self._keypoint_q[reference.keypoint_index] = reference.keypoints.q
+        self._final = int(reference.keypoint_index[-1])
 
-    def __call__(
-        self,
-        q: NDArray,
-        derivatives: NDArray,
-        q_ref: NDArray,
-        keypoint: NDArray | None,
-        final: bool,
-    ) -> StepReward:
-        """The reward of one state.
-
-        Args:
-            q: corrected joint angles [rad], shape (4,).
-            derivatives: velocity [rad/s], acceleration [rad/s²], jerk [rad/s³], shape (3, 4).
-            q_ref: Q_ref at the state's (uncorrected) time [rad], shape (4,).
-            keypoint: the keypoint [rad] at this grid point, shape (4,), or None between them.
-            final: True at the last keypoint (where B(s) applies).
-        """
+    def __call__(self, batch: Interactions) -> RewardBatch:
+        """The reward of every interaction (see :class:`BatchReward`)."""
         c, lim = self.config, self.limits
-        vel, acc, jerk = derivatives
-        barrier, exceeded = velocity_barrier(vel, lim.v_safe, lim.v_max, c.velocity_penalty)
+        i = np.asarray(batch.grid_index)
+        q = batch.q
+        barrier, exceeded = velocity_barrier(batch.velocity, lim.v_safe, lim.v_max,
+                                             c.velocity_penalty)  # fmt: skip
+        err = q - self._keypoint_q[i]
+        on_key = self._is_keypoint[i]
+        key = keypoint_reward(err, c.key_hit_tol, c.key_near_tol, c.key_hit, c.key_miss)
+        bonus = arrival_bonus(err, c.arrival_tol, c.arrival_bonus)
+        zeros = np.zeros(i.shape)
         terms = {
-            "track": tracking_reward(q - q_ref, c.track_scale, c.track_delta),
-            "key": 0.0,
-            "smooth": smoothness_reward(acc, jerk, lim.a_max, lim.j_max, c.eta),
-            "jerk": jerk_reward(jerk, lim.j_max),
+            "track": tracking_reward(q - self.reference.q_grid[i], c.track_scale, c.track_delta),
+            "key": np.where(on_key, key, 0.0),
+            "smooth": smoothness_reward(
+                batch.acceleration, batch.jerk, lim.a_max, lim.j_max, c.eta
+            ),
+            "jerk": jerk_reward(batch.jerk, lim.j_max),
             "velocity": barrier,
-            "manip": float(manipulability(q[None, :], self.arm)[0]) if c.w_manip else 0.0,
-            "energy": energy_reward(acc, lim.a_max),
-            "bonus": 0.0,
+            "manip": manipulability(q, self.arm) if c.w_manip else zeros,
+            "energy": energy_reward(batch.acceleration, lim.a_max),
+            "bonus": np.where(i == self._final, bonus, 0.0),
         }
-        if keypoint is not None:
-            err = q - keypoint
-            terms["key"] = keypoint_reward(
-                err, c.key_hit_tol, c.key_near_tol, c.key_hit, c.key_miss
-            )
-            if final:
-                terms["bonus"] = arrival_bonus(err, c.arrival_tol, c.arrival_bonus)
-        total = sum(self.weights[name] * value for name, value in terms.items())
+        total = zeros.copy()
+        for name in TERMS:
+            total = total + self.weights[name] * terms[name]
         # The barrier's -∞ branch ends the episode only when the barrier is part of the reward.
-        return StepReward(float(total), terms, exceeded and c.w_vel > 0)
+        return RewardBatch(total, terms, exceeded & (c.w_vel > 0))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -26,16 +26,21 @@ from torch import nn
 
 from trajbench.errors import InputError
 from trajbench.planners.base import uniform_grid
+from trajbench.planners.ppo.batch_env import BatchedCorrectionEnv, table_actions
 from trajbench.planners.ppo.callbacks import EpisodeStepDecay, TrainingMonitor
 from trajbench.planners.ppo.config import PPOConfig
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.policy import StateDependentStdPolicy
 from trajbench.planners.ppo.reference import NormalisedReference, apply_action
+from trajbench.planners.ppo.reward import Reward, RewardFactory
 from trajbench.types import Keypoints, Limits, Trajectory
 
 MANIFEST = "trained.json"
 """File name of a saved policy's description inside its folder."""
+
+ADAM_EPS = 1e-5
+"""Adam's ε, stable-baselines3's default for PPO (kept when the fused kernel is asked for)."""
 
 _ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 
@@ -127,23 +132,48 @@ def policy_trajectory(
     return Trajectory(dt, q)
 
 
+def ordered_problem(env: TrajectoryCorrectionEnv) -> TrajectoryCorrectionEnv:
+    """The same trial and settings with time-ordered sampling (what the evaluation walks)."""
+    if env.ordered:
+        return env
+    config = replace(env.config, env=replace(env.config.env, sampling="ordered"))
+    return TrajectoryCorrectionEnv(
+        env.reference.keypoints, env.reference.limits, config, env.arm, env.reward_factory
+    )
+
+
+def evaluation_returns(
+    problems: Sequence[TrajectoryCorrectionEnv], models: Sequence[PPO]
+) -> list[float]:
+    """Return of each deterministic policy on one time-ordered pass over its trial's grid.
+
+    All passes are computed as one batch (:class:`BatchedCorrectionEnv`); a pass ends at the end
+    of the grid or where V_max ends it.
+
+    Args:
+        problems: the environment each model was trained in, one per model (may repeat).
+        models: the trained models.
+    """
+    ordered: dict[int, TrajectoryCorrectionEnv] = {}
+    for env in problems:
+        ordered.setdefault(id(env), ordered_problem(env))
+    copies = [ordered[id(env)] for env in problems]
+    tables = [
+        policy_actions(m, env.grid_observations) for m, env in zip(models, copies, strict=True)
+    ]
+    length = max(env.episode_length for env in copies)
+    batch = BatchedCorrectionEnv(copies, [0] * len(copies))
+    rollout = batch.run(length, table_actions(tables))
+    returns = []
+    for rewards, ended in zip(rollout.rewards, rollout.terminated, strict=True):
+        last = int(np.argmax(ended)) if ended.any() else rewards.size - 1
+        returns.append(float(rewards[: last + 1].sum()))
+    return returns
+
+
 def evaluation_return(env: TrajectoryCorrectionEnv, model: PPO) -> float:
     """Return of the deterministic policy on one time-ordered pass of ``env``'s grid."""
-    ordered = TrajectoryCorrectionEnv(
-        env.reference.keypoints,
-        env.reference.limits,
-        replace(env.config, env=replace(env.config.env, sampling="ordered")),
-        env.reward.arm,
-    )
-    ordered.reset(seed=0)
-    actions = policy_actions(model, ordered.grid_observations)
-    total = 0.0
-    for i in range(ordered.episode_length):
-        _, reward, terminated, _, _ = ordered.step(actions[i].astype(np.float32))
-        total += reward
-        if terminated:
-            break
-    return float(total)
+    return evaluation_returns([env], [model])[0]
 
 
 def build_model(env: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> tuple[PPO, Any]:
@@ -156,12 +186,15 @@ def build_model(env: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> t
     """
     p = config.ppo
     schedule = EpisodeStepDecay(p.learning_rate, p.lr_decay, p.lr_decay_episodes)
-    policy_kwargs = {
+    policy_kwargs: dict[str, Any] = {
         "net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
         "activation_fn": _ACTIVATIONS[p.activation],
         "log_std_init": p.log_std_init,
         "log_std_bounds": p.log_std_bounds,
+        "share_states": p.loop == "batched",
     }
+    if p.fused_adam:
+        policy_kwargs["optimizer_kwargs"] = {"eps": ADAM_EPS, "fused": True}
     vec_env = DummyVecEnv([lambda: Monitor(env)])
     model = PPO(
         StateDependentStdPolicy,
@@ -183,9 +216,15 @@ def build_model(env: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> t
 
 
 def train_seed(
-    keypoints: Keypoints, limits: Limits, config: PPOConfig, seed: int, arm: ArmLengths
+    keypoints: Keypoints,
+    limits: Limits,
+    config: PPOConfig,
+    seed: int,
+    arm: ArmLengths,
+    reward: RewardFactory = Reward,
 ) -> SeedRun:
-    """Train one seed for ``config.ppo.episodes`` episodes (one torch thread, deterministic).
+    """Train one seed with stable-baselines3's own loop (``loop="stepwise"``) for
+    ``config.ppo.episodes`` episodes (one torch thread, deterministic).
 
     Args:
         keypoints: the K x 4 keypoints [rad] and their times [s].
@@ -193,18 +232,13 @@ def train_seed(
         config: reward, environment and PPO settings.
         seed: the integer seed.
         arm: segment lengths of the manipulability term.
+        reward: builds the trial's reward.
     """
     p = config.ppo
     with deterministic_torch():
-        env = TrajectoryCorrectionEnv(keypoints, limits, config, arm)
+        env = TrajectoryCorrectionEnv(keypoints, limits, config, arm, reward)
         model, schedule = build_model(env, config, seed)
-        monitor = TrainingMonitor(
-            schedule,
-            p.episodes,
-            p.target_entropy_per_dim * env.action_space.shape[0],
-            p.ent_adapt_rate,
-            p.ent_coef_bounds,
-        )
+        monitor = TrainingMonitor.for_settings(schedule, p, env.action_space.shape[0])
         start = time.perf_counter()
         # Episodes may end early (V_max): the callback stops at the episode budget.
         model.learn(total_timesteps=p.episodes * env.episode_length + p.n_steps, callback=monitor)
@@ -278,6 +312,7 @@ class TrainedPolicy:
             "profile": self.config.profile,
             "ablation": self.config.ablation,
             "sampling": self.config.env.sampling,
+            "loop": self.config.ppo.loop,
         }
 
     def save(self, path: str | Path) -> Path:
@@ -361,8 +396,13 @@ def train(
     seed: int,
     out_dir: str | Path | None = None,
     arm: ArmLengths | None = None,
+    reward: RewardFactory = Reward,
 ) -> TrainedPolicy:
     """Train PPO on one trial without planning (``trajbench train-ppo``).
+
+    The ``config.ppo.seeds`` seeds train side by side in one batched loop (``loop="batched"``)
+    or one after the other in stable-baselines3's own loop (``loop="stepwise"``); see
+    :func:`~trajbench.planners.ppo.batch_training.train_jobs` for several trials at once.
 
     Args:
         keypoints: the K x 4 keypoints [rad] and their times [s].
@@ -371,15 +411,15 @@ def train(
         seed: base seed; ``config.ppo.seeds`` seeds seed, seed + 1, ... are trained.
         out_dir: when given, the trained policy is saved there (:meth:`TrainedPolicy.save`).
         arm: segment lengths of the manipulability term (profile defaults when None).
+        reward: builds the trial's reward (eq. 7's :class:`Reward` by default).
 
     Returns:
         The trained policy; ``.trajectory(dt)`` plans, ``.save(path)`` stores it.
     """
-    arm = arm or ArmLengths.from_defaults()
-    runs = [
-        train_seed(keypoints, limits, config, int(seed) + k, arm) for k in range(config.ppo.seeds)
-    ]
-    trained = TrainedPolicy(keypoints, limits, config, arm, runs)
+    from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs  # uses this module
+
+    job = TrainingJob(keypoints, limits, config, int(seed), arm)
+    trained = train_jobs([job], reward=reward)[0]
     if out_dir is not None:
         trained.save(out_dir)
     return trained

@@ -1,0 +1,303 @@
+"""The batched training loop: stable-baselines3's PPO update, rollouts computed as one batch.
+
+Each rollout of ``n_steps`` interactions (Algorithm 1's episode of 128 random-t interactions in
+the ``paper`` profile) is collected without stepping an environment one interaction at a time:
+
+1. the policy and value networks are evaluated once, on the M training-grid states (every state
+   is a grid point, ``docs/ppo.md`` §2);
+2. the exploration noise of the whole rollout is drawn at once from the seed's own generator, so
+   the action of interaction k at grid point g is mean(g) + σ(g) · ε_k;
+3. :class:`~trajbench.planners.ppo.batch_env.BatchedCorrectionEnv` computes the rewards of all
+   interactions of every copy in a few NumPy calls;
+4. the interactions go into the model's own ``RolloutBuffer`` in time order, stable-baselines3
+   computes the GAE advantages (γ, λ of Table 1) and runs its ``PPO.train`` update.
+
+Several seeds and several trials train in lockstep in one process (:func:`train_jobs`): one
+batched environment computes every copy's rollout, and each model then takes its own update.
+Each model keeps its own generators (exploration noise, and the NumPy global state that
+stable-baselines3 shuffles minibatches with), so a seed's result does not depend on which other
+seeds or trials train beside it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch as th
+from numpy.typing import NDArray
+from stable_baselines3 import PPO
+
+from trajbench.errors import InputError
+from trajbench.planners.ppo.batch_env import BatchedCorrectionEnv
+from trajbench.planners.ppo.callbacks import EpisodeStepDecay, TrainingMonitor
+from trajbench.planners.ppo.config import PPOConfig
+from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
+from trajbench.planners.ppo.kinematics import ArmLengths
+from trajbench.planners.ppo.policy import gaussian_entropy, gaussian_log_prob
+from trajbench.planners.ppo.reward import Reward, RewardFactory
+from trajbench.planners.ppo.training import (
+    SeedRun,
+    TrainedPolicy,
+    build_model,
+    deterministic_torch,
+    evaluation_returns,
+    train_seed,
+)
+from trajbench.types import Keypoints, Limits
+
+NOISE_STREAM = 0x5EED
+"""Spawn key of a seed's exploration-noise generator (kept apart from its other streams)."""
+
+
+@dataclass(frozen=True)
+class TrainingJob:
+    """One trial to train on: what :func:`~trajbench.planners.ppo.training.train` takes.
+
+    Attributes:
+        keypoints: the K x 4 keypoints [rad] and their times [s].
+        limits: the joint limits.
+        config: reward, environment and PPO settings; ``config.ppo.seeds`` seeds are trained.
+        seed: base seed (seeds seed, seed + 1, ...).
+        arm: segment lengths of the manipulability term (profile defaults when None).
+    """
+
+    keypoints: Keypoints
+    limits: Limits
+    config: PPOConfig
+    seed: int
+    arm: ArmLengths | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.config, PPOConfig):
+            raise InputError(
+                f"expected a PPOConfig, got {type(self.config).__name__}", field="config"
+            )
+        if not (isinstance(self.seed, int | np.integer) and self.seed >= 0):
+            raise InputError(f"must be an integer >= 0, got {self.seed!r}", field="seed")
+        object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "arm", self.arm or ArmLengths.from_defaults())
+
+
+@dataclass
+class _Learner:
+    """One seed of one job in the lockstep loop."""
+
+    problem: TrajectoryCorrectionEnv
+    config: PPOConfig
+    seed: int
+    model: PPO
+    schedule: EpisodeStepDecay
+    monitor: TrainingMonitor
+    noise: np.random.Generator
+    shuffle_state: Any  # NumPy's global RandomState, for SB3's minibatch shuffles
+    obs: NDArray
+    curve: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @classmethod
+    def build(cls, problem: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> _Learner:
+        model, schedule = build_model(problem, config, seed)  # seeds NumPy's global state
+        shuffle_state = np.random.get_state()  # noqa: NPY002 - SB3 shuffles with it
+        p = config.ppo
+        monitor = TrainingMonitor.for_settings(schedule, p, problem.action_space.shape[0])
+        monitor.init_callback(model)
+        total = p.episodes * p.n_steps
+        model._setup_learn(total_timesteps=total)  # logger, counters (the env is never stepped)
+        noise = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(NOISE_STREAM,)))
+        return cls(problem, config, seed, model, schedule, monitor, noise, shuffle_state,
+                   problem.grid_observations)  # fmt: skip
+
+
+def advantages(
+    rewards: NDArray,
+    values: NDArray,
+    episode_starts: NDArray,
+    last_values: NDArray,
+    dones: NDArray,
+    gamma: NDArray,
+    gae_lambda: NDArray,
+) -> NDArray:
+    """GAE(λ) advantages of several copies' rollouts at once, as stable-baselines3 computes them.
+
+    The recursion of ``RolloutBuffer.compute_returns_and_advantage``, in the same float32
+    operations and order, over the copies' columns together (the tests check equality).
+
+    Args:
+        rewards: rewards (bootstrapped at truncations), float32, shape (n, copies).
+        values: value estimates V(s_k), float32, shape (n, copies).
+        episode_starts: 1 where an interaction starts an episode, float32, shape (n, copies).
+        last_values: V of each copy's state after the rollout, float32, shape (copies,).
+        dones: 1 where a copy's last interaction ended its episode, shape (copies,).
+        gamma: γ of each copy, shape (copies,).
+        gae_lambda: λ of each copy, shape (copies,).
+
+    Returns:
+        The advantages, float32, shape (n, copies).
+    """
+    g = np.asarray(gamma, dtype=float)
+    discount = g.astype(np.float32)
+    trace = (g * np.asarray(gae_lambda, dtype=float)).astype(np.float32)
+    out = np.zeros_like(values, dtype=np.float32)
+    last: NDArray | int = 0
+    for step in reversed(range(values.shape[0])):
+        if step == values.shape[0] - 1:
+            not_done = 1.0 - np.asarray(dones).astype(np.float32)
+            following = np.asarray(last_values, dtype=np.float32)
+        else:
+            not_done = 1.0 - episode_starts[step + 1]
+            following = values[step + 1]
+        delta = rewards[step] + discount * following * not_done - values[step]
+        last = delta + trace * not_done * last
+        out[step] = last
+    return out
+
+
+def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> None:
+    """One rollout of ``n`` interactions for every learner, into each model's buffer."""
+    start = time.perf_counter()
+    means, stds, values, log_stds, noise = [], [], [], [], []
+    for learner in learners:
+        mean, log_std, value = learner.model.policy.grid_outputs(th.as_tensor(learner.obs))
+        means.append(mean)
+        log_stds.append(log_std)
+        stds.append(th.exp(log_std).numpy())
+        values.append(value.numpy())
+        noise.append(learner.noise.standard_normal((n, mean.shape[1]), dtype=np.float32))
+
+    def act(grid: NDArray) -> NDArray:
+        return np.stack(
+            [m.numpy()[g] + s[g] * e for m, s, e, g in zip(means, stds, noise, grid, strict=True)]
+        )
+
+    rollout = env.run(n, act)
+    grid = rollout.grid_index
+    value_at = np.stack([v[g] for v, g in zip(values, grid, strict=True)])  # (copies, n)
+    rewards = rollout.rewards.astype(np.float32)
+    for c, learner in enumerate(learners):
+        bootstrap = rollout.truncated[c] & ~rollout.terminated[c]  # SB3's time-limit rule
+        following = values[c][rollout.next_grid_index[c][bootstrap]]
+        rewards[c, bootstrap] += learner.model.gamma * following
+    last_values = np.array([v[i] for v, i in zip(values, rollout.next_index, strict=True)])
+    advantage = advantages(
+        rewards.T,
+        value_at.T,
+        rollout.episode_start.T.astype(np.float32),
+        last_values,
+        rollout.done,
+        np.array([lr.model.gamma for lr in learners]),
+        np.array([lr.model.gae_lambda for lr in learners]),
+    )
+    shared = (time.perf_counter() - start) / len(learners)
+    for c, learner in enumerate(learners):
+        begin = time.perf_counter()
+        model, g = learner.model, grid[c]
+        actions = rollout.actions[c].astype(np.float32)
+        log_prob = gaussian_log_prob(means[c][g], log_stds[c][g], th.as_tensor(actions))
+        mean_entropy = float(gaussian_entropy(log_stds[c][g]).mean())
+        buffer = model.rollout_buffer
+        buffer.reset()
+        buffer.observations[:, 0] = learner.obs[g]
+        buffer.actions[:, 0] = actions
+        buffer.rewards[:, 0] = rewards[c]
+        buffer.episode_starts[:, 0] = rollout.episode_start[c]
+        buffer.values[:, 0] = value_at[c]
+        buffer.log_probs[:, 0] = log_prob.numpy()
+        buffer.advantages[:, 0] = advantage[:, c]
+        buffer.returns = buffer.advantages + buffer.values
+        buffer.pos, buffer.full = n, True
+        learner.curve.append(float(rollout.rewards[c].sum()))
+        learner.monitor.adapt_entropy(mean_entropy)  # eq. 5, before the update as SB3's hook
+        model.num_timesteps += n
+        learner.seconds += time.perf_counter() - begin + shared
+
+
+def _update(learner: _Learner, total_timesteps: int) -> None:
+    """Stable-baselines3's PPO update on the learner's buffer, with its own NumPy state."""
+    begin = time.perf_counter()
+    model = learner.model
+    learner.schedule.episodes = len(learner.curve) - 1  # Algorithm 1: decay after the update
+    model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
+    outer = np.random.get_state()  # noqa: NPY002 - the state SB3 shuffles with
+    np.random.set_state(learner.shuffle_state)  # noqa: NPY002
+    try:
+        model.train()
+    finally:
+        learner.shuffle_state = np.random.get_state()  # noqa: NPY002
+        np.random.set_state(outer)  # noqa: NPY002
+    learner.seconds += time.perf_counter() - begin
+
+
+def _train_lockstep(jobs: Sequence[TrainingJob], reward: RewardFactory) -> list[list[SeedRun]]:
+    """Train every seed of ``jobs`` (same ``n_steps`` and budget) side by side."""
+    learners: list[_Learner] = []
+    owner: list[int] = []
+    for j, job in enumerate(jobs):
+        problem = TrajectoryCorrectionEnv(job.keypoints, job.limits, job.config, job.arm, reward)
+        for k in range(job.config.ppo.seeds):
+            learners.append(_Learner.build(problem, job.config, job.seed + k))
+            owner.append(j)
+    p = jobs[0].config.ppo
+    env = BatchedCorrectionEnv([lr.problem for lr in learners], [lr.seed for lr in learners])
+    total = p.episodes * p.n_steps
+    for _ in range(p.episodes):
+        _collect(learners, env, p.n_steps)
+        for learner in learners:
+            _update(learner, total)
+    returns = evaluation_returns([lr.problem for lr in learners], [lr.model for lr in learners])
+    runs: list[list[SeedRun]] = [[] for _ in jobs]
+    for j, learner, eval_return in zip(owner, learners, returns, strict=True):
+        runs[j].append(
+            SeedRun(
+                seed=learner.seed,
+                model=learner.model,
+                curve=learner.curve,
+                eval_return=eval_return,
+                env_steps=int(learner.model.num_timesteps),
+                train_time_s=learner.seconds,
+                entropy=learner.monitor.entropy_history,
+                ent_coef=learner.monitor.ent_coef_history,
+            )
+        )
+    return runs
+
+
+def train_jobs(
+    jobs: Sequence[TrainingJob], *, reward: RewardFactory = Reward
+) -> list[TrainedPolicy]:
+    """Train several trials (each with its ``config.ppo.seeds`` seeds) in one process.
+
+    Jobs with ``loop="batched"`` and the same ``n_steps`` and budget train in lockstep: one
+    batched environment for all their seeds, then one PPO update per seed. Stepwise jobs train
+    one seed after the other. A seed's result is the same whichever jobs it is trained with.
+
+    Args:
+        jobs: the trials.
+        reward: builds each trial's reward (:class:`~trajbench.planners.ppo.reward.Reward`, eq. 7,
+            by default); any :class:`~trajbench.planners.ppo.reward.BatchReward` serves.
+
+    Returns:
+        One trained policy per job, in order.
+    """
+    runs: dict[int, list[SeedRun]] = {}
+    groups: dict[tuple[int, int], list[int]] = {}
+    with deterministic_torch():
+        for j, job in enumerate(jobs):
+            p = job.config.ppo
+            if p.loop == "batched":
+                groups.setdefault((p.n_steps, p.episodes), []).append(j)
+            else:
+                seeds = range(job.seed, job.seed + p.seeds)
+                runs[j] = [train_seed(job.keypoints, job.limits, job.config, s, job.arm, reward)
+                           for s in seeds]  # fmt: skip
+        for members in groups.values():
+            for j, seed_runs in zip(members, _train_lockstep([jobs[j] for j in members], reward),
+                                    strict=True):  # fmt: skip
+                runs[j] = seed_runs
+    return [
+        TrainedPolicy(job.keypoints, job.limits, job.config, job.arm, runs[j])
+        for j, job in enumerate(jobs)
+    ]
