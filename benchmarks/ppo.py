@@ -1,24 +1,43 @@
-"""Benchmark of the ``ppo`` planner on UE-ADL trials (issue 4).
+"""Benchmarks of the ``ppo`` planner on UE-ADL trials: speed of the batched loop, and results.
 
-Prints, per trial and sampling mode (Algorithm 1's random t, and a time-ordered rollout):
-environment steps per second, training wall time, and the final metrics against ``quintic``
-(the paper's baseline), ``spline`` (the reference PPO corrects) and ``casadi-minjerk`` (the
-minimum-jerk optimum): per-joint jerk SD change against quintic (the paper claims a fall of at
-least 70 % with the ``paper`` profile), keypoint RMSE (goal <= 0.01 rad), and the jerk-cost ratio
-to the casadi optimum (goal <= 1.5; the optimum is taken at PPO's keypoint tolerance, as
-``trajbench run`` does, and with exact keypoints).
+``targets`` measures the batched training loop against stable-baselines3's own stepwise loop
+(today's loop) in the same run, on the same trials, each training in a fresh worker process
+(peak resident memory per worker, pinned like its parent):
+
+- ``paper`` profile, one trial, all 3 seeds: wall time of each loop and the ratio;
+- ``quick`` profile: wall time per trial of each loop and the ratio;
+- the same learning: per trial and seed, the deterministic policy's return on a time-ordered
+  pass, its jerk SD per joint and its keypoint RMSE, for both loops, and whether the batched
+  loop's mean lies within the stepwise loop's seed-to-seed spread;
+- with ``--full-run``: the wall time of ``trajbench run --planners ppo --profile paper`` over
+  every trial of the dataset with 2 workers, and the peak memory of its processes.
+
+Every figure is printed with the load average at the time and the busiest other processes.
+
+``quality`` prints, per trial and sampling mode, the metrics against ``quintic`` (the paper's
+baseline), ``spline`` (the reference PPO corrects) and ``casadi-minjerk`` (the minimum-jerk
+optimum): per-joint jerk SD change against quintic (the paper claims a fall of at least 70 %),
+keypoint RMSE (goal <= 0.01 rad), and the jerk-cost ratio to the casadi optimum (goal <= 1.5).
 
 Usage::
 
-    python benchmarks/ppo.py --profile quick --trials 15
-    python benchmarks/ppo.py --profile paper --trials 2 --sampling random --json /tmp/ppo.json
+    taskset -c 1 python benchmarks/ppo.py targets --trials 5 --full-run
+    python benchmarks/ppo.py quality --profile quick --trials 15
+    python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +48,9 @@ from trajbench.errors import TrajbenchError, UnknownPlannerError
 from trajbench.metrics.kinematics import jerk_cost, standard_deviations
 from trajbench.metrics.tracking import keypoint_max_error, keypoint_rmse
 from trajbench.planners.base import Planner
-from trajbench.planners.ppo import ABLATIONS
+from trajbench.planners.ppo import ABLATIONS, make_config, train
+from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs
+from trajbench.planners.ppo.training import deterministic_torch
 from trajbench.registry import make
 from trajbench.robot import load_profile
 from trajbench.runner import task_rng
@@ -43,6 +64,16 @@ RMSE_GOAL = 0.01
 """Keypoint RMSE goal [rad]."""
 RATIO_GOAL = 1.5
 """Jerk-cost ratio goal against the casadi-minjerk optimum."""
+PAPER_GOAL_S = 30.0
+"""Target wall time of the ``paper`` profile, one trial, all seeds, one core [s]."""
+QUICK_GOAL_S = 1.0
+"""Target wall time of the ``quick`` profile per trial [s]."""
+MEMORY_GOAL_MIB = 1024.0
+"""Target peak resident memory per worker [MiB]."""
+PLANNER = "ppo"
+"""Planner name the seeds are drawn for (as ``trajbench run`` draws them)."""
+SEED_BOUND = 2**31 - 1
+"""As the planner: seeds are drawn in [0, SEED_BOUND)."""
 
 
 def pick_trials(
@@ -91,22 +122,8 @@ def fmt(values: list[float], spec: str = "7.2f") -> str:
     return " ".join(format(v, spec) for v in values)
 
 
-def main() -> None:
-    """Run the benchmark and print its figures."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--profile", choices=["quick", "paper"], default="quick")
-    parser.add_argument("--trials", type=int, default=3, help="number of UE-ADL trials")
-    parser.add_argument("--sampling", choices=["random", "ordered", "both"], default="both")
-    parser.add_argument(
-        "--ablation", default="full", help=f"a Table 4 reward ablation {sorted(ABLATIONS)} or all"
-    )
-    parser.add_argument("--dataset", default=DEFAULT_DATASET)
-    parser.add_argument("--subjects", default=None, help="comma-separated subject ids")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--dt", type=float, default=0.01)
-    parser.add_argument("--json", type=Path, default=None, help="write every figure here")
-    args = parser.parse_args()
-
+def quality(args: argparse.Namespace) -> None:
+    """The planners' metrics on the trials (the ``quality`` command)."""
     limits = load_profile().limits
     trials = pick_trials(args.dataset, args.trials, limits, args.subjects)
     samplings = ["random", "ordered"] if args.sampling == "both" else [args.sampling]
@@ -205,6 +222,300 @@ def summarise(rows: list[dict[str, Any]], samplings: list[str]) -> None:
                 f"RMSE <= {RMSE_GOAL}: {verdict(rmse.max() <= RMSE_GOAL)}; "
                 f"ratio <= {RATIO_GOAL}: {verdict(max(ratios) <= RATIO_GOAL if ratios else None)}"
             )
+
+
+def load_note() -> str:
+    """The 1, 5 and 15 minute load averages, as ``uptime`` prints them."""
+    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def other_processes(limit: int = 4) -> str:
+    """The busiest processes that are not this benchmark or its workers (``ps``)."""
+    mine = {os.getpid(), os.getppid()}
+    try:
+        text = subprocess.run(["ps", "-eo", "pid,ppid,pcpu,rss,args", "--sort=-pcpu"],
+                              capture_output=True, text=True, check=True).stdout  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "(ps not available)"
+    rows = []
+    for line in text.splitlines()[1:]:
+        pid, ppid, pcpu, rss, args = line.split(None, 4)
+        if int(pid) in mine or int(ppid) in mine or float(pcpu) < 1.0:
+            continue
+        rows.append(f"{float(pcpu):.0f}% {int(rss) // 1024} MiB {args[:70]}")
+    return "; ".join(rows[:limit]) or "none above 1% CPU"
+
+
+def seed_figures(trained: Any, keypoints: Keypoints, dt: float) -> list[dict[str, Any]]:
+    """Per trained seed: deterministic return, jerk SD per joint [rad/s³], keypoint RMSE [rad]."""
+    out = []
+    for k, run in enumerate(trained.runs):
+        traj = trained.trajectory(dt, k)
+        out.append({
+            "seed": run.seed,
+            "return": run.eval_return,
+            "jerk_sd": standard_deviations(traj)["std_jerk"].tolist(),
+            "kp_rmse": keypoint_rmse(traj, keypoints)[1],
+        })  # fmt: skip
+    return out
+
+
+def train_worker(args: argparse.Namespace) -> None:
+    """Train one trial in this (fresh) process and print its figures as one JSON line."""
+    limits = load_profile().limits
+    series = load_dataset(args.dataset)[args.trial_index]
+    keypoints = prepare_trial(series, limits).keypoints
+    config = make_config(args.profile, loop=args.loop)
+    if args.epochs:
+        config = replace(config, ppo=replace(config.ppo, n_epochs=args.epochs))
+    seed = int(task_rng(args.seed, keypoints.source, PLANNER).integers(SEED_BOUND))
+    start = time.perf_counter()
+    with deterministic_torch():  # a process's first call imports torch's compiler stack
+        pass
+    warmup = time.perf_counter() - start
+    load_before = os.getloadavg()
+    start = time.perf_counter()
+    trained = train(keypoints, limits, config=config, seed=seed)
+    seconds = time.perf_counter() - start
+    row = {
+        "trial": keypoints.source,
+        "profile": args.profile,
+        "loop": args.loop,
+        "epochs": config.ppo.n_epochs,
+        "seconds": seconds,
+        "warmup_s": warmup,
+        "seeds": seed_figures(trained, keypoints, args.dt),
+        "selected": trained.best.seed,
+        "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "load_before": load_before,
+        "load_after": os.getloadavg(),
+    }
+    print(json.dumps(row))
+
+
+def lockstep_worker(args: argparse.Namespace) -> None:
+    """Time, in this process, trainings one after the other against the same trainings in
+    lockstep (:func:`train_jobs`), and check that they give the same trajectories."""
+    limits = load_profile().limits
+    series = load_dataset(args.dataset)
+    trials = [prepare_trial(series[int(i)], limits).keypoints for i in args.indices.split(",")]
+    config = make_config(args.profile)
+    seeds = [int(task_rng(args.seed, kp.source, PLANNER).integers(SEED_BOUND)) for kp in trials]
+    with deterministic_torch():  # the one-off import, outside the timings
+        pass
+    if args.split_seeds:  # one trial's seeds: one seed per job
+        single = replace(config, ppo=replace(config.ppo, seeds=1))
+        jobs = [TrainingJob(trials[0], limits, single, seeds[0] + k)
+                for k in range(config.ppo.seeds)]  # fmt: skip
+    else:
+        jobs = [TrainingJob(kp, limits, config, s) for kp, s in zip(trials, seeds, strict=True)]
+    start = time.perf_counter()
+    alone = [train_jobs([job])[0] for job in jobs]
+    sequential = time.perf_counter() - start
+    start = time.perf_counter()
+    together = train_jobs(jobs)
+    lockstep = time.perf_counter() - start
+    same = all(np.array_equal(a.trajectory(args.dt).q, b.trajectory(args.dt).q)
+               for a, b in zip(alone, together, strict=True))  # fmt: skip
+    row = {"jobs": len(jobs), "profile": args.profile, "split_seeds": args.split_seeds,
+           "sequential_s": sequential, "lockstep_s": lockstep, "same": same}  # fmt: skip
+    print(json.dumps(row))
+
+
+def run_worker(args: argparse.Namespace, index: int, profile: str, loop: str,
+               epochs: int | None = None) -> dict[str, Any]:  # fmt: skip
+    """One training in a fresh process (pinned as this one, one thread); its JSON figures."""
+    cmd = [sys.executable, __file__, "_train", "--dataset", args.dataset, "--trial-index",
+           str(index), "--profile", profile, "--loop", loop, "--seed", str(args.seed)]  # fmt: skip
+    if epochs:
+        cmd += ["--epochs", str(epochs)]
+    return _worker(cmd)
+
+
+def _worker(cmd: list[str]) -> dict[str, Any]:
+    """Run a worker command (one thread) and read the JSON line it prints."""
+    env = os.environ | {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"worker failed ({' '.join(cmd)}):\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def describe(row: dict[str, Any]) -> str:
+    """One line: the run, its wall time, memory and the load around it."""
+    before, after = row["load_before"], row["load_after"]
+    return (f"{row['trial']:<12} {row['profile']:<5} {row['loop']:<8} epochs {row['epochs']:>2}: "
+            f"{row['seconds']:7.1f} s  peak {row['peak_mib']:4.0f} MiB  "
+            f"load {before[0]:.2f} -> {after[0]:.2f}")  # fmt: skip
+
+
+def spread_table(pairs: list[tuple[dict[str, Any], dict[str, Any]]]) -> None:
+    """Per trial: each loop's seeds (min / mean / max) and whether the batched mean is inside
+    the stepwise loop's seed-to-seed spread."""
+    metrics = [("return", lambda s: s["return"])]
+    metrics += [(f"jerk SD J{j + 1}", lambda s, j=j: s["jerk_sd"][j]) for j in range(4)]
+    metrics += [("kp RMSE", lambda s: s["kp_rmse"])]
+    inside = total = 0
+    print(f"\n{'trial':<12} {'metric':<10} {'stepwise min / mean / max':>33}   "
+          f"{'batched min / mean / max':>33}  inside")  # fmt: skip
+    for step, fast in pairs:
+        for name, get in metrics:
+            a = np.array([get(s) for s in step["seeds"]])
+            b = np.array([get(s) for s in fast["seeds"]])
+            ok = bool(a.min() <= b.mean() <= a.max())
+            inside, total = inside + ok, total + 1
+            print(f"{step['trial']:<12} {name:<10} {a.min():10.4g} {a.mean():10.4g} "
+                  f"{a.max():10.4g}   {b.min():10.4g} {b.mean():10.4g} {b.max():10.4g}  "
+                  f"{'yes' if ok else 'NO'}")  # fmt: skip
+    print(f"batched mean inside the stepwise seed spread: {inside} of {total} (trial, metric)")
+
+
+def targets(args: argparse.Namespace) -> None:
+    """The batched loop against the stepwise loop (the ``targets`` command)."""
+    limits = load_profile().limits
+    series = load_dataset(args.dataset)
+    count = len(series)
+    picks = np.unique(np.round(np.linspace(0, count - 1, args.trials)).astype(int)).tolist()
+    names = [prepare_trial(series[i], limits).keypoints.source for i in picks]
+    print(f"targets: {len(picks)} trials of {count} ({', '.join(names)}); affinity "
+          f"{sorted(os.sched_getaffinity(0))}; one torch thread per worker")  # fmt: skip
+    print(f"at start: {load_note()}; other processes: {other_processes()}")
+    extra = [int(e) for e in args.epochs.split(",")] if args.epochs else []
+
+    print("\n[quick profile] per trial")
+    quick = []
+    for i in picks[: args.quick_trials]:
+        step = run_worker(args, i, "quick", "stepwise")
+        fast = run_worker(args, i, "quick", "batched")
+        quick.append((step, fast))
+        print(describe(step))
+        print(describe(fast) + f"  ratio {step['seconds'] / fast['seconds']:.1f}x")
+
+    print("\n[paper profile] per trial, all seeds (the first trial is the speed target)")
+    paper, variants = [], []
+    for n, i in enumerate(picks):
+        step = run_worker(args, i, "paper", "stepwise")
+        fast = run_worker(args, i, "paper", "batched")
+        paper.append((step, fast))
+        print(describe(step))
+        print(describe(fast) + f"  ratio {step['seconds'] / fast['seconds']:.1f}x")
+        for e in extra if n == 0 else []:
+            row = run_worker(args, i, "paper", "batched", e)
+            variants.append(row)
+            print(describe(row) + f"  ratio {step['seconds'] / row['seconds']:.1f}x")
+        print(f"  after this trial: {load_note()}; other processes: {other_processes()}")
+
+    spread_table(paper)
+    if variants:
+        print("\nother epoch counts on the first trial, against the same stepwise seeds")
+        spread_table([(paper[0][0], row) for row in variants])
+
+    print("\n[one process] trainings one after the other vs in lockstep (same trajectories)")
+    base = [sys.executable, __file__, "_lockstep", "--dataset", args.dataset,
+            "--seed", str(args.seed)]  # fmt: skip
+    quick_set = ",".join(str(i) for i in picks[: args.quick_trials])
+    commands = [
+        [*base, "--indices", quick_set, "--profile", "quick"],
+        [*base, "--indices", str(picks[0]), "--profile", "paper", "--split-seeds"],
+    ]
+    for cmd in commands:
+        row = _worker(cmd)
+        what = "seeds of one trial" if row["split_seeds"] else "trials"
+        print(f"{row['profile']}, {row['jobs']} {what}: one after the other "
+              f"{row['sequential_s']:.1f} s, lockstep {row['lockstep_s']:.1f} s, ratio "
+              f"{row['sequential_s'] / row['lockstep_s']:.2f}x; same trajectories: {row['same']}; "
+              f"{load_note()}")  # fmt: skip
+
+    step, fast = paper[0]
+    peak = max(r["peak_mib"] for pair in paper + quick for r in pair)
+    quick_fast = [f["seconds"] for _, f in quick]
+    quick_ratio = [s["seconds"] / f["seconds"] for s, f in quick]
+    print("\nsummary")
+    print(f"paper, {fast['trial']}, {len(fast['seeds'])} seeds: batched {fast['seconds']:.1f} s "
+          f"(goal <= {PAPER_GOAL_S:.0f} s: {verdict(fast['seconds'] <= PAPER_GOAL_S)}), stepwise "
+          f"{step['seconds']:.1f} s, ratio {step['seconds'] / fast['seconds']:.1f}x")  # fmt: skip
+    for row in variants:
+        print(f"  batched with {row['epochs']} epochs per update: {row['seconds']:.1f} s, ratio "
+              f"{step['seconds'] / row['seconds']:.1f}x")  # fmt: skip
+    if quick:
+        print(f"quick: batched median {np.median(quick_fast):.2f} s, max {max(quick_fast):.2f} s "
+              f"per trial (goal <= {QUICK_GOAL_S:.0f} s: "
+              f"{verdict(max(quick_fast) <= QUICK_GOAL_S)}); ratio median "
+              f"{np.median(quick_ratio):.1f}x")  # fmt: skip
+    print(f"peak resident memory of a worker: {peak:.0f} MiB (goal <= {MEMORY_GOAL_MIB:.0f} MiB: "
+          f"{verdict(peak <= MEMORY_GOAL_MIB)})")  # fmt: skip
+    print(f"at end: {load_note()}; other processes: {other_processes()}")
+    if args.json:
+        rows = {"quick": quick, "paper": paper, "variants": variants}
+        args.json.write_text(json.dumps(rows, indent=1), encoding="utf-8")
+        print(f"figures written to {args.json}")
+
+
+def full_run(args: argparse.Namespace) -> None:
+    """``trajbench run --planners ppo --profile paper`` over the whole dataset (the ``full-run``
+    command): wall time and the peak memory of its processes."""
+    trajbench = shutil.which("trajbench", path=str(Path(sys.executable).parent)) or "trajbench"
+    out = Path(args.out or tempfile.mkdtemp(prefix="ppo-full-run-"))
+    cmd = [trajbench, "run", "--planners", "ppo", "--profile", "paper", "--dataset", args.dataset,
+           "--workers", str(args.workers), "--out", str(out), "--no-progress"]  # fmt: skip
+    print(f"full run: {' '.join(cmd)}")
+    print(f"at start: {load_note()}; other processes: {other_processes()}")
+    start = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    seconds = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(done.stdout[-3000:])
+    if done.returncode != 0:
+        print(done.stderr[-3000:])
+    print(f"exit code {done.returncode}; wall time {seconds:.0f} s ({seconds / 60:.1f} min); "
+          f"largest process of the run (main or worker): {peak:.0f} MiB")  # fmt: skip
+    print(f"at end: {load_note()}; other processes: {other_processes()}")
+
+
+def main() -> None:
+    """Parse the command line and run one benchmark."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--dataset", default=DEFAULT_DATASET)
+    common.add_argument("--seed", type=int, default=0, help="the run's seed (as trajbench run)")
+    common.add_argument("--dt", type=float, default=0.01)
+
+    q = sub.add_parser("quality", parents=[common], help="metrics against the other planners")
+    q.add_argument("--profile", choices=["quick", "paper"], default="quick")
+    q.add_argument("--trials", type=int, default=3, help="number of UE-ADL trials")
+    q.add_argument("--sampling", choices=["random", "ordered", "both"], default="both")
+    q.add_argument(
+        "--ablation", default="full", help=f"a Table 4 reward ablation {sorted(ABLATIONS)} or all"
+    )
+    q.add_argument("--subjects", default=None, help="comma-separated subject ids")
+    q.add_argument("--json", type=Path, default=None, help="write every figure here")
+
+    t = sub.add_parser("targets", parents=[common], help="batched loop vs stepwise loop")
+    t.add_argument("--trials", type=int, default=5, help="trials of the learning comparison")
+    t.add_argument("--quick-trials", type=int, default=5, help="trials timed with quick")
+    t.add_argument("--epochs", default="", help="extra epoch counts timed on the first trial")
+    t.add_argument("--json", type=Path, default=None, help="write every figure here")
+
+    f = sub.add_parser("full-run", parents=[common], help="trajbench run over every trial")
+    f.add_argument("--workers", type=int, default=2)
+    f.add_argument("--out", default=None, help="results folder (a temporary one by default)")
+
+    lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)
+    lk.add_argument("--indices", required=True)
+    lk.add_argument("--profile", required=True)
+    lk.add_argument("--split-seeds", action="store_true")
+
+    w = sub.add_parser("_train", parents=[common], help=argparse.SUPPRESS)
+    w.add_argument("--trial-index", type=int, required=True)
+    w.add_argument("--profile", required=True)
+    w.add_argument("--loop", required=True)
+    w.add_argument("--epochs", type=int, default=None)
+
+    args = parser.parse_args()
+    commands = {"quality": quality, "targets": targets, "full-run": full_run,
+                "_train": train_worker, "_lockstep": lockstep_worker}  # fmt: skip
+    commands[args.command](args)
 
 
 if __name__ == "__main__":

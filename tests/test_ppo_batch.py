@@ -270,3 +270,19 @@ def test_a_batched_reward_serves_both_environments_and_training(profile_limits) 
     assert set(rollout.terms) == {"cost"}
     trained = train(kp, profile_limits, config=make_config("test"), seed=0, reward=_correction_cost)
     assert np.isfinite(trained.trajectory(DT).q).all()
+
+
+def test_plan_many_gives_what_plan_gives_one_trial_at_a_time(profile_limits, tmp_path) -> None:
+    from trajbench.registry import make
+
+    trials = [synthetic_keypoints(), _other_keypoints()]
+    planner = make("ppo", config=make_config("test"), save_dir=tmp_path)
+    together = planner.plan_many([(kp, profile_limits, np.random.default_rng(i))
+                                  for i, kp in enumerate(trials)])  # fmt: skip
+    for i, (kp, result) in enumerate(zip(trials, together, strict=True)):
+        alone = planner.plan(kp, profile_limits, rng=np.random.default_rng(i))
+        assert result.status == alone.status, result.message
+        assert np.array_equal(result.trajectory.q, alone.trajectory.q)
+        assert result.info["selected_seed"] == alone.info["selected_seed"]
+        assert result.plan_time_s > 0
+    assert (tmp_path / "synthetic_2" / "trained.json").is_file()

@@ -26,7 +26,7 @@ steps the environment one interaction at a time (``docs/ppo.md`` §6)."""
 ALGORITHM1_BATCH = 128
 """Interactions per episode and per PPO update in Algorithm 1 (Table 1's batch size)."""
 
-PAPER_EPOCHS = 10
+PAPER_EPOCHS = 4
 """Optimisation epochs per update of the batched ``paper`` profile (not in Table 1; our choice,
 ``docs/ppo.md`` §6)."""
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import re
-from collections.abc import Mapping
+import time
+from collections.abc import Mapping, Sequence
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any, ClassVar
@@ -12,10 +14,11 @@ import numpy as np
 
 from trajbench.errors import InputError
 from trajbench.planners.base import Planner, PlanOutput
+from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs
 from trajbench.planners.ppo.config import PPOConfig, RewardConfig, make_config
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.training import TrainedPolicy, train
-from trajbench.types import Keypoints, Limits
+from trajbench.types import Keypoints, Limits, PlanResult
 
 SEED_BOUND = 2**31 - 1
 """Seeds drawn from the planner's ``rng`` lie in [0, SEED_BOUND)."""
@@ -100,11 +103,48 @@ class PPOPlanner(Planner):
 
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         seed = int(rng.integers(SEED_BOUND))
-        out_dir = None
-        if self.save_dir is not None:
-            out_dir = self.save_dir / _folder_name(keypoints.source or f"seed{seed}")
-        trained = train(keypoints, limits, config=self.config, seed=seed, out_dir=out_dir)
+        trained = train(keypoints, limits, config=self.config, seed=seed, arm=self.arm)
+        return self._output(trained, seed)
+
+    def _output(self, trained: TrainedPolicy, seed: int) -> PlanOutput:
+        """The plan of a trained policy (saved first when ``save_dir`` is set)."""
         info = trained.info()
-        if out_dir is not None:
+        if self.save_dir is not None:
+            out_dir = self.save_dir / _folder_name(trained.keypoints.source or f"seed{seed}")
+            trained.save(out_dir)
             info["saved_to"] = str(out_dir)
         return PlanOutput(trained.trajectory(self.dt), info)
+
+    def plan_many(
+        self, problems: Sequence[tuple[Keypoints, Limits, np.random.Generator]]
+    ) -> list[PlanResult]:
+        """Plan several trials with one lockstep training of all their seeds.
+
+        Gives the results :meth:`plan` gives one trial at a time (same seeds from the same
+        generators, the same trajectories); ``plan_time_s`` of each is its own share of the
+        training. If the joint training fails, every trial is planned on its own.
+
+        Args:
+            problems: (keypoints, limits, rng) per trial, as :meth:`plan` takes them.
+
+        Returns:
+            One result per trial, in order.
+        """
+        if len(problems) < 2 or any(kp.count < self.min_keypoints for kp, _, _ in problems):
+            return [self.plan(kp, limits, rng=rng) for kp, limits, rng in problems]
+        spare = [copy.deepcopy(rng) for _, _, rng in problems]
+        seeds = [int(rng.integers(SEED_BOUND)) for _, _, rng in problems]
+        jobs = [TrainingJob(kp, limits, self.config, seed, self.arm)
+                for (kp, limits, _), seed in zip(problems, seeds, strict=True)]  # fmt: skip
+        try:
+            policies = train_jobs(jobs)
+        except Exception:  # each trial alone, so that plan() records what fails where
+            return [self.plan(kp, lim, rng=r) for (kp, lim, _), r in zip(problems, spare,
+                                                                         strict=True)]  # fmt: skip
+        results = []
+        for (kp, limits, _), trained, seed in zip(problems, policies, seeds, strict=True):
+            start = time.perf_counter()
+            output = self._output(trained, seed)
+            elapsed = sum(r.train_time_s for r in trained.runs) + time.perf_counter() - start
+            results.append(self._check_output(output, kp, limits, elapsed))
+        return results
