@@ -48,7 +48,7 @@ from trajbench.errors import TrajbenchError, UnknownPlannerError
 from trajbench.metrics.kinematics import jerk_cost, standard_deviations
 from trajbench.metrics.tracking import keypoint_max_error, keypoint_rmse
 from trajbench.planners.base import Planner
-from trajbench.planners.ppo import ABLATIONS, make_config, train
+from trajbench.planners.ppo import ABLATIONS, PPOConfig, make_config, train
 from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs
 from trajbench.planners.ppo.training import deterministic_torch
 from trajbench.registry import make
@@ -70,6 +70,8 @@ QUICK_GOAL_S = 1.0
 """Target wall time of the ``quick`` profile per trial [s]."""
 MEMORY_GOAL_MIB = 1024.0
 """Target peak resident memory per worker [MiB]."""
+STEPWISE_SCHEDULE = "batched-with-stepwise-schedule"
+"""The ``--loop`` of a worker that runs the stepwise profile's schedule in the batched loop."""
 PLANNER = "ppo"
 """Planner name the seeds are drawn for (as ``trajbench run`` draws them)."""
 SEED_BOUND = 2**31 - 1
@@ -260,12 +262,22 @@ def seed_figures(trained: Any, keypoints: Keypoints, dt: float) -> list[dict[str
     return out
 
 
+def stepwise_schedule(profile: str) -> PPOConfig:
+    """The stepwise profile's settings (its episodes, rollouts, epochs, minibatches and budget)
+    trained by the batched loop: what batching changes, without Algorithm 1's schedule."""
+    config = make_config(profile, loop="stepwise")
+    return replace(config, ppo=replace(config.ppo, loop="batched", fused_adam=True))
+
+
 def train_worker(args: argparse.Namespace) -> None:
     """Train one trial in this (fresh) process and print its figures as one JSON line."""
     limits = load_profile().limits
     series = load_dataset(args.dataset)[args.trial_index]
     keypoints = prepare_trial(series, limits).keypoints
-    config = make_config(args.profile, loop=args.loop)
+    if args.loop == STEPWISE_SCHEDULE:
+        config = stepwise_schedule(args.profile)
+    else:
+        config = make_config(args.profile, loop=args.loop)
     if args.epochs:
         config = replace(config, ppo=replace(config.ppo, n_epochs=args.epochs))
     seed = int(task_rng(args.seed, keypoints.source, PLANNER).integers(SEED_BOUND))
@@ -282,6 +294,7 @@ def train_worker(args: argparse.Namespace) -> None:
         "profile": args.profile,
         "loop": args.loop,
         "epochs": config.ppo.n_epochs,
+        "updates": len(trained.best.curve),
         "seconds": seconds,
         "warmup_s": warmup,
         "seeds": seed_figures(trained, keypoints, args.dt),
@@ -368,6 +381,12 @@ def spread_table(pairs: list[tuple[dict[str, Any], dict[str, Any]]]) -> None:
                   f"{a.max():10.4g}   {b.min():10.4g} {b.mean():10.4g} {b.max():10.4g}  "
                   f"{'yes' if ok else 'NO'}")  # fmt: skip
     print(f"batched mean inside the stepwise seed spread: {inside} of {total} (trial, metric)")
+    print("the seed each plan uses (highest return): return, jerk SD J1..J4, kp RMSE")
+    for step, fast in pairs:
+        for row in (step, fast):
+            s = next(x for x in row["seeds"] if x["seed"] == row["selected"])
+            print(f"  {row['trial']:<12} {row['loop']:<30} {s['return']:7.2f}  "
+                  f"[{fmt(s['jerk_sd'], '6.2f')}]  {s['kp_rmse']:.4f}")  # fmt: skip
 
 
 def targets(args: argparse.Namespace) -> None:
@@ -392,20 +411,26 @@ def targets(args: argparse.Namespace) -> None:
         print(describe(fast) + f"  ratio {step['seconds'] / fast['seconds']:.1f}x")
 
     print("\n[paper profile] per trial, all seeds (the first trial is the speed target)")
-    paper, variants = [], []
+    paper, variants, schedule = [], [], []
     for n, i in enumerate(picks):
         step = run_worker(args, i, "paper", "stepwise")
         fast = run_worker(args, i, "paper", "batched")
+        same = run_worker(args, i, "paper", STEPWISE_SCHEDULE)
         paper.append((step, fast))
+        schedule.append((step, same))
         print(describe(step))
         print(describe(fast) + f"  ratio {step['seconds'] / fast['seconds']:.1f}x")
+        print(describe(same) + f"  ratio {step['seconds'] / same['seconds']:.1f}x")
         for e in extra if n == 0 else []:
             row = run_worker(args, i, "paper", "batched", e)
             variants.append(row)
             print(describe(row) + f"  ratio {step['seconds'] / row['seconds']:.1f}x")
         print(f"  after this trial: {load_note()}; other processes: {other_processes()}")
 
+    print("\nbatched loop, Algorithm 1's schedule (the paper profile), against the stepwise loop")
     spread_table(paper)
+    print("\nbatched loop with the stepwise profile's schedule, against the stepwise loop")
+    spread_table(schedule)
     if variants:
         print("\nother epoch counts on the first trial, against the same stepwise seeds")
         spread_table([(paper[0][0], row) for row in variants])
@@ -427,7 +452,7 @@ def targets(args: argparse.Namespace) -> None:
               f"{load_note()}")  # fmt: skip
 
     step, fast = paper[0]
-    peak = max(r["peak_mib"] for pair in paper + quick for r in pair)
+    peak = max(r["peak_mib"] for pair in paper + quick + schedule for r in pair)
     quick_fast = [f["seconds"] for _, f in quick]
     quick_ratio = [s["seconds"] / f["seconds"] for s, f in quick]
     print("\nsummary")
@@ -437,6 +462,9 @@ def targets(args: argparse.Namespace) -> None:
     for row in variants:
         print(f"  batched with {row['epochs']} epochs per update: {row['seconds']:.1f} s, ratio "
               f"{step['seconds'] / row['seconds']:.1f}x")  # fmt: skip
+    same = schedule[0][1]
+    print(f"  batched with the stepwise schedule: {same['seconds']:.1f} s, ratio "
+          f"{step['seconds'] / same['seconds']:.1f}x")  # fmt: skip
     if quick:
         print(f"quick: batched median {np.median(quick_fast):.2f} s, max {max(quick_fast):.2f} s "
               f"per trial (goal <= {QUICK_GOAL_S:.0f} s: "
@@ -446,7 +474,7 @@ def targets(args: argparse.Namespace) -> None:
           f"{verdict(peak <= MEMORY_GOAL_MIB)})")  # fmt: skip
     print(f"at end: {load_note()}; other processes: {other_processes()}")
     if args.json:
-        rows = {"quick": quick, "paper": paper, "variants": variants}
+        rows = {"quick": quick, "paper": paper, "variants": variants, "schedule": schedule}
         args.json.write_text(json.dumps(rows, indent=1), encoding="utf-8")
         print(f"figures written to {args.json}")
 
@@ -509,7 +537,7 @@ def main() -> None:
     w = sub.add_parser("_train", parents=[common], help=argparse.SUPPRESS)
     w.add_argument("--trial-index", type=int, required=True)
     w.add_argument("--profile", required=True)
-    w.add_argument("--loop", required=True)
+    w.add_argument("--loop", required=True, help=f"batched, stepwise or {STEPWISE_SCHEDULE}")
     w.add_argument("--epochs", type=int, default=None)
 
     args = parser.parse_args()

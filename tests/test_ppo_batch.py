@@ -221,6 +221,12 @@ def test_batched_training_takes_one_update_per_rollout(profile_limits) -> None:
     assert info["env_steps"] == config.ppo.episodes * config.ppo.n_steps
     assert trained.runs[0].model._n_updates == config.ppo.episodes * config.ppo.n_epochs
     assert info["loop"] == "batched"
+    # shorter episodes: the budget counts finished episodes, every full rollout is trained
+    short = replace(config, env=replace(config.env, episode_length=8),
+                    ppo=replace(config.ppo, episodes=10))  # fmt: skip
+    trained = train(synthetic_keypoints(), profile_limits, config=short, seed=1)
+    assert len(trained.info()["training_curve"]) == 10
+    assert trained.runs[0].model._n_updates == 3 * config.ppo.n_epochs  # 4, 8, then 12 episodes
 
 
 @pytest.mark.parametrize("loop", ["batched", "stepwise"])

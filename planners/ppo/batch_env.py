@@ -7,8 +7,8 @@ what the one-at-a-time environment would do under stable-baselines3's automatic 
 check the rewards to 1e-12): the same grid points drawn from the same seeded generator, the same
 episode ends, the same stored trajectory behind the derivatives.
 
-Why a whole rollout can be one batch (``docs/ppo.md`` §2.2): a state is the reference at a grid
-time and never depends on earlier actions, so the states of a rollout are known before any
+Why a whole rollout can be one batch (``docs/ppo.md`` §2.1, §2.2): a state is the reference at a
+grid time and never depends on earlier actions, so the states of a rollout are known before any
 action is taken, except where an episode ends early on V_max (after which the next state is a
 reset state). The loop therefore evaluates everything for the rollout, finds the first early end
 that it did not know of, re-derives the states after it, and repeats; each pass is a few NumPy

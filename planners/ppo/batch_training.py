@@ -95,7 +95,9 @@ class _Learner:
     noise: np.random.Generator
     shuffle_state: Any  # NumPy's global RandomState, for SB3's minibatch shuffles
     obs: NDArray
-    curve: list[float] = field(default_factory=list)
+    curve: list[float] = field(default_factory=list)  # return of every finished episode
+    episodes_before: int = 0  # episodes finished before the latest rollout
+    done: bool = False
     seconds: float = 0.0
 
     @classmethod
@@ -157,7 +159,8 @@ def advantages(
 
 
 def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> None:
-    """One rollout of ``n`` interactions for every learner, into each model's buffer."""
+    """One rollout of ``n`` interactions for every copy, into the buffers of the learners that
+    are still training (``env`` holds one copy per learner, in order)."""
     start = time.perf_counter()
     means, stds, values, log_stds, noise = [], [], [], [], []
     for learner in learners:
@@ -191,8 +194,10 @@ def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> Non
         np.array([lr.model.gamma for lr in learners]),
         np.array([lr.model.gae_lambda for lr in learners]),
     )
-    shared = (time.perf_counter() - start) / len(learners)
-    for c, learner in enumerate(learners):
+    active = [c for c, learner in enumerate(learners) if not learner.done]
+    shared = (time.perf_counter() - start) / max(len(active), 1)
+    for c in active:
+        learner = learners[c]
         begin = time.perf_counter()
         model, g = learner.model, grid[c]
         actions = rollout.actions[c].astype(np.float32)
@@ -209,7 +214,8 @@ def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> Non
         buffer.advantages[:, 0] = advantage[:, c]
         buffer.returns = buffer.advantages + buffer.values
         buffer.pos, buffer.full = n, True
-        learner.curve.append(float(rollout.rewards[c].sum()))
+        learner.episodes_before = len(learner.curve)
+        learner.curve.extend(rollout.episode_rewards[c])
         learner.monitor.adapt_entropy(mean_entropy)  # eq. 5, before the update as SB3's hook
         model.num_timesteps += n
         learner.seconds += time.perf_counter() - begin + shared
@@ -219,7 +225,7 @@ def _update(learner: _Learner, total_timesteps: int) -> None:
     """Stable-baselines3's PPO update on the learner's buffer, with its own NumPy state."""
     begin = time.perf_counter()
     model = learner.model
-    learner.schedule.episodes = len(learner.curve) - 1  # Algorithm 1: decay after the update
+    learner.schedule.episodes = learner.episodes_before  # Algorithm 1: decay after the update
     model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
     outer = np.random.get_state()  # noqa: NPY002 - the state SB3 shuffles with
     np.random.set_state(learner.shuffle_state)  # noqa: NPY002
@@ -232,7 +238,12 @@ def _update(learner: _Learner, total_timesteps: int) -> None:
 
 
 def _train_lockstep(jobs: Sequence[TrainingJob], reward: RewardFactory) -> list[list[SeedRun]]:
-    """Train every seed of ``jobs`` (same ``n_steps`` and budget) side by side."""
+    """Train every seed of ``jobs`` (same ``n_steps`` and budget) side by side.
+
+    A seed trains on every rollout until ``config.ppo.episodes`` of its episodes have ended,
+    including the rollout in which the last of them ends; seeds that are done sit out while the
+    others finish (their copies are still computed, and not used).
+    """
     learners: list[_Learner] = []
     owner: list[int] = []
     for j, job in enumerate(jobs):
@@ -242,11 +253,16 @@ def _train_lockstep(jobs: Sequence[TrainingJob], reward: RewardFactory) -> list[
             owner.append(j)
     p = jobs[0].config.ppo
     env = BatchedCorrectionEnv([lr.problem for lr in learners], [lr.seed for lr in learners])
-    total = p.episodes * p.n_steps
-    for _ in range(p.episodes):
+    total = p.episodes * max(lr.problem.episode_length for lr in learners)
+    while not all(lr.done for lr in learners):
         _collect(learners, env, p.n_steps)
         for learner in learners:
-            _update(learner, total)
+            if learner.done:
+                continue
+            _update(learner, total)  # every full rollout, the one that ends the budget too
+            if len(learner.curve) >= p.episodes:
+                learner.done = True
+                del learner.curve[p.episodes :]
     returns = evaluation_returns([lr.problem for lr in learners], [lr.model for lr in learners])
     runs: list[list[SeedRun]] = [[] for _ in jobs]
     for j, learner, eval_return in zip(owner, learners, returns, strict=True):

@@ -167,9 +167,8 @@ class PPOHyperparameters:
         batch_size: minibatch size.
         n_steps: environment steps per rollout (one PPO update each).
         n_epochs: optimisation epochs per rollout.
-        episodes: training budget per seed. With ``loop="stepwise"``: completed episodes. With
-            ``loop="batched"``: rollouts of ``n_steps`` interactions, i.e. PPO updates (Algorithm
-            1's episodes when ``n_steps`` equals the episode length).
+        episodes: training budget per seed, in finished episodes (Algorithm 1's episodes when
+            ``n_steps`` equals the episode length: then one PPO update per episode).
         seeds: independently trained seeds (seed, seed + 1, ...); the best is planned with.
         loop: ``"batched"`` (each rollout evaluated as one batch: one network call on the
             training grid, one NumPy call for the rewards) or ``"stepwise"`` (stable-baselines3's
