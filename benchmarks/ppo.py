@@ -7,10 +7,13 @@
 - ``paper`` profile, one trial, all 3 seeds: wall time of each loop and the ratio;
 - ``quick`` profile: wall time per trial of each loop and the ratio;
 - the same learning: per trial and seed, the deterministic policy's return on a time-ordered
-  pass, its jerk SD per joint and its keypoint RMSE, for both loops, and whether the batched
-  loop's mean lies within the stepwise loop's seed-to-seed spread;
-- with ``--full-run``: the wall time of ``trajbench run --planners ppo --profile paper`` over
-  every trial of the dataset with 2 workers, and the peak memory of its processes.
+  pass, its jerk SD per joint and its keypoint RMSE, for both loops (and the batched loop with
+  the stepwise profile's schedule), and whether the batched loop's mean lies within the
+  stepwise loop's seed-to-seed spread; ``--reference-seed`` adds the stepwise loop with other
+  seeds, which shows how often two sets of seeds of the same loop agree by that test.
+
+``full-run`` prints the wall time of ``trajbench run --planners ppo --profile paper`` over every
+trial of the dataset with 2 workers, and the peak memory of its processes.
 
 Every figure is printed with the load average at the time and the busiest other processes.
 
@@ -21,7 +24,8 @@ keypoint RMSE (goal <= 0.01 rad), and the jerk-cost ratio to the casadi optimum 
 
 Usage::
 
-    taskset -c 1 python benchmarks/ppo.py targets --trials 5 --full-run
+    taskset -c 1 python benchmarks/ppo.py targets --trials 5 --epochs 2,3,10 --reference-seed 1
+    python benchmarks/ppo.py full-run
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
 """
@@ -354,6 +358,11 @@ def _worker(cmd: list[str]) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def replace_seed(args: argparse.Namespace, seed: int) -> argparse.Namespace:
+    """A copy of the parsed options with another run seed."""
+    return argparse.Namespace(**(vars(args) | {"seed": seed}))
+
+
 def describe(row: dict[str, Any]) -> str:
     """One line: the run, its wall time, memory and the load around it."""
     before, after = row["load_before"], row["load_after"]
@@ -431,6 +440,12 @@ def targets(args: argparse.Namespace) -> None:
     spread_table(paper)
     print("\nbatched loop with the stepwise profile's schedule, against the stepwise loop")
     spread_table(schedule)
+    if args.reference_seed is not None:
+        print(f"\nthe null reference: the stepwise loop with run seed {args.reference_seed} "
+              "(other seeds), against the stepwise loop")  # fmt: skip
+        again = [run_worker(replace_seed(args, args.reference_seed), i, "paper", "stepwise")
+                 for i in picks]  # fmt: skip
+        spread_table([(pair[0], row) for pair, row in zip(paper, again, strict=True)])
     if variants:
         print("\nother epoch counts on the first trial, against the same stepwise seeds")
         spread_table([(paper[0][0], row) for row in variants])
@@ -523,6 +538,12 @@ def main() -> None:
     t.add_argument("--trials", type=int, default=5, help="trials of the learning comparison")
     t.add_argument("--quick-trials", type=int, default=5, help="trials timed with quick")
     t.add_argument("--epochs", default="", help="extra epoch counts timed on the first trial")
+    t.add_argument(
+        "--reference-seed",
+        type=int,
+        default=None,
+        help="also train the stepwise loop with this run seed (the null reference)",
+    )
     t.add_argument("--json", type=Path, default=None, help="write every figure here")
 
     f = sub.add_parser("full-run", parents=[common], help="trajbench run over every trial")
