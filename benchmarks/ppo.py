@@ -57,7 +57,7 @@ from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs
 from trajbench.planners.ppo.training import deterministic_torch
 from trajbench.registry import make
 from trajbench.robot import load_profile
-from trajbench.runner import task_rng
+from trajbench.tasks import task_rng
 from trajbench.types import Keypoints, Limits, PlanResult
 
 REPO = Path(__file__).resolve().parents[1]

@@ -47,8 +47,9 @@ from pymoo.core.problem import Problem
 from pymoo.optimize import minimize
 from scipy.interpolate import BSpline, make_interp_spline
 
+from trajbench.checks import EXACT_KEYPOINT_TOL
 from trajbench.errors import InputError, PlanFailure
-from trajbench.planners.base import DEFAULT_DT, EXACT_KEYPOINT_TOL, Planner, PlanOutput
+from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
 from trajbench.planners.feasibility import fixed_duration_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import plan_sample_times
 from trajbench.types import N_JOINTS, Keypoints, Limits, Status, Trajectory
@@ -219,7 +220,7 @@ class BSplinePSOPlanner(Planner):
         q = spline(times)
         scale = (len(times) - 1) * self.dt / keypoints.duration
         traj = Trajectory(self.dt, q, keypoint_times=tau * scale)
-        passage = np.abs(traj.at(traj.keypoint_times) - keypoints.q).max()
+        passage = np.abs(traj.at(tau * scale) - keypoints.q).max()
         info = {"pso_seed": seed, "generations": self.n_generations,
                 "evaluations": int(result.algorithm.evaluator.n_eval),
                 "objective": float(np.asarray(result.F).ravel()[0]),

@@ -46,11 +46,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from trajbench.checks import EXACT_KEYPOINT_TOL
+from trajbench.curves import jerk_cost, reference_spline
 from trajbench.errors import InputError, PlanFailure
-from trajbench.planners.base import DEFAULT_DT, EXACT_KEYPOINT_TOL, Planner, PlanOutput
+from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
 from trajbench.planners.feasibility import fixed_timing_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import keypoint_grid_times, plan_sample_times, sample_count
-from trajbench.planners.spline import reference_spline
 from trajbench.types import (
     JOINT_NAMES,
     N_JOINTS,
@@ -82,14 +83,22 @@ ACTIVE_ATOL = 1e-7
 """When polishing the solver's answer, a keypoint value within this distance [rad] of its box
 edge is fixed on it (an interior-point solver stops slightly inside the box)."""
 
+IPOPT_WALL_TIME_S = 60.0
+"""Wall-time budget of one IPOPT solve [s] (a trial's whole problem solves in well under 1 s; a
+degenerate one, e.g. a keypoint at nearly every sample, may not converge at all)."""
+
 IPOPT_OPTIONS: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
     "max_iter": 1000,
     "tol": 1e-10,
     "constr_viol_tol": 1e-9,
+    "max_wall_time": IPOPT_WALL_TIME_S,
 }
 """IPOPT options (silent)."""
+
+IPOPT_TIMEOUT = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
+"""IPOPT return statuses of a solve stopped by its time budget."""
 
 CONIC_OPTIONS: dict[str, dict[str, Any]] = {
     "osqp": {
@@ -206,7 +215,8 @@ def box_qp_residual(m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray
         m: Hessian, shape (K, K).
         b: linear terms, shape (K, J).
         p: candidate, shape (K, J), within the bounds.
-        lo, hi: bounds, shape (K, J).
+        lo: lower bounds, shape (K, J).
+        hi: upper bounds, shape (K, J).
     """
     grad = m @ p + b
     at_lo = p <= lo + BOUND_ATOL
@@ -225,7 +235,8 @@ def polish_box_qp(m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray) 
         m: Hessian, shape (K, K).
         b: linear terms, shape (K, J).
         p: the solver's answer, shape (K, J).
-        lo, hi: bounds, shape (K, J).
+        lo: lower bounds, shape (K, J).
+        hi: upper bounds, shape (K, J).
 
     Returns:
         Shape (K, J): values within ACTIVE_ATOL of a bound set on it, the others from
@@ -258,6 +269,7 @@ def _solver_status(stats: dict[str, Any]) -> str:
 def _failure(stats: dict[str, Any], what: str, info: dict[str, Any]) -> PlanFailure:
     status = _solver_status(stats)
     kind = Status.INFEASIBLE if status in IPOPT_INFEASIBLE else Status.SOLVER_FAILED
+    kind = Status.TIMEOUT if status in IPOPT_TIMEOUT else kind
     return PlanFailure(
         kind, f"{what}: solver returned {status!r}", {**info, "solver_status": status}
     )
@@ -293,7 +305,7 @@ class _GridProblem:
         self.h = sp.csc_matrix(h)
 
     def reduce(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """c = Z p + C (the least-cost spline through keypoint values p) and the box QP's M, B.
+        """The map c = Z p + C (least-cost spline through keypoint values p), the QP's M and B.
 
         Returns:
             Z (N + 2, K), C (N + 2, 4), M (K, K) and B (K, 4), M and B in true cost units.
@@ -407,7 +419,7 @@ class _StateSpaceProblem:
             self.g[lay.block("q")] = -2.0 * tracking * dt * grid.q_ref
 
     def states(self, coef: NDArray) -> NDArray:
-        """z of the spline with coefficients ``coef`` (shape (N + 2,)), shape (4N - 1,)."""
+        """The state vector z of the spline with coefficients ``coef`` (N + 2,), shape (4N - 1,)."""
         return np.concatenate([self.grid.ops[kind] @ coef for kind in "qvau"])
 
     def measured_limit_rows(self, limits: Limits, j: int) -> tuple[sp.csr_matrix, NDArray, NDArray]:
@@ -418,11 +430,15 @@ class _StateSpaceProblem:
         """
         n, size = self.grid.n, self.layout.size
         fd = finite_differences(np.eye(n), self.grid.dt)
+        ops = (fd.qd, fd.qdd, fd.qddd)  # the jerk operator has N - 1 rows (one an interval)
+        measured = np.vstack(ops)
         rows = sp.hstack(
-            [sp.csr_matrix(np.vstack([fd.qd, fd.qdd, fd.qddd])), sp.csr_matrix((3 * n, size - n))]
+            [sp.csr_matrix(measured), sp.csr_matrix((measured.shape[0], size - n))]
         ).tocsr()
-        bound = np.concatenate([np.full(n, lim[j]) for lim in (limits.v_max, limits.a_max,
-                                                               limits.j_max)])  # fmt: skip
+        caps = (limits.v_max, limits.a_max, limits.j_max)
+        bound = np.concatenate(
+            [np.full(op.shape[0], cap[j]) for op, cap in zip(ops, caps, strict=True)]
+        )
         return rows, -bound, bound
 
     def solve(
@@ -469,6 +485,29 @@ def _position_at(states: dict[str, NDArray], times: NDArray, dt: float) -> NDArr
     )
 
 
+def overconstrained_reason(n_keypoints: int, n_samples: int, rest_acceleration: bool) -> str:
+    """Why a grid problem has more equality conditions than freedom, or "" when it has not.
+
+    The plan is a cubic spline on the N-sample grid (N + 2 coefficients a joint); it must pass
+    K keypoint values and meet eq. (14)'s end conditions (zero velocity, and with
+    ``rest_acceleration`` zero acceleration, at both ends). With K + ends > N + 2 no plan
+    exists in general, and a solver given the problem would search for minutes.
+
+    Args:
+        n_keypoints: K.
+        n_samples: N.
+        rest_acceleration: whether the end accelerations are fixed too.
+    """
+    ends = 4 if rest_acceleration else 2
+    if n_keypoints + ends <= n_samples + 2:
+        return ""
+    return (
+        f"overconstrained: {n_keypoints} keypoints and {ends} end conditions (eq. 14) on a grid "
+        f"of {n_samples} samples, whose spline has {n_samples + 2} coefficients a joint; use at "
+        f"most {n_samples + 2 - ends} keypoints (--keypoints) or a finer grid (--dt)"
+    )
+
+
 def solve_min_jerk(
     keypoints: Keypoints,
     limits: Limits,
@@ -504,6 +543,10 @@ def solve_min_jerk(
     reason = range_of_motion_reason(q_kp, limits, tolerance) or fixed_timing_speed_reason(
         keypoint_grid_times(keypoints.t, keypoints.duration, dt), q_kp, limits, tolerance
     )
+    if reason:
+        raise PlanFailure(Status.INFEASIBLE, reason, {"solver_status": "not started"})
+    reason = overconstrained_reason(keypoints.count, sample_count(keypoints.duration, dt),
+                                    rest_acceleration)  # fmt: skip
     if reason:
         raise PlanFailure(Status.INFEASIBLE, reason, {"solver_status": "not started"})
     problem = _GridProblem(keypoints, dt, tracking_weight, rest_acceleration)
@@ -653,7 +696,7 @@ def optimal_jerk_cost(
     """The least jerk cost [rad^2/s^5] of a plan through the keypoints within ``tolerance``.
 
     The minimum-jerk optimum for these keypoints, tolerance, limits and the human's duration,
-    scored as every plan is scored: ``trajbench.metrics.kinematics.jerk_cost`` of the sampled
+    scored as every plan is scored: ``trajbench.curves.jerk_cost`` of the sampled
     trajectory, summed over the joints. The runner divides a run's jerk cost by it
     (``jerk_cost_ratio``).
 
@@ -669,8 +712,6 @@ def optimal_jerk_cost(
         InputError: for a negative or non-finite tolerance.
         PlanFailure: when the problem is infeasible or the solver fails.
     """
-    from trajbench.metrics.kinematics import jerk_cost
-
     planner = CasadiMinJerkPlanner(dt=dt, tolerance=tolerance, rest_acceleration=rest_acceleration)
     solution = planner.solve(keypoints, limits)
     return float(jerk_cost(Trajectory(dt, solution.q)).sum())

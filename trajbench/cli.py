@@ -14,13 +14,16 @@ import click
 from trajbench import __version__
 from trajbench.cli_support import (
     dataset_options,
+    echo_warnings,
     execution_options,
     executor_options,
+    exit_if_failed,
     experiment_option,
     handle_errors,
     progress_option,
-    results_path,
     split_list,
+    units_option,
+    write_output,
 )
 from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
@@ -32,6 +35,7 @@ from trajbench.validate.link.cli import robot as robot_command
 @click.version_option(__version__, prog_name="trajbench")
 def main() -> None:
     """Plan, score, replay and compare rehabilitation-robot trajectories."""
+    echo_warnings()
 
 
 @main.command()
@@ -100,19 +104,39 @@ def main() -> None:
     show_default=True,
     help="Write report.html and report.md into the results folder when the run ends.",
 )
+@units_option
+@click.option(
+    "--planner-opt",
+    "planner_opts",
+    multiple=True,
+    metavar="PLANNER.KEY=VALUE",
+    help="A planner's constructor argument (repeatable), e.g. toppra.hold_duration=true.",
+)
 @handle_errors
 def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_keypoints: int,
         seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str,
         ablation: bool, executor: str, workers: int, ray_address: str | None, resume: bool,
         out_dir: str, validate_with: str, mode: str, link: str | None, key_file: str | None,
-        progress: bool, report: bool) -> None:  # fmt: skip
+        progress: bool, report: bool, units: str,
+        planner_opts: tuple[str, ...]) -> None:  # fmt: skip
     """Plan every trial with every planner, score the plans and store the results."""
+    from trajbench import registry
     from trajbench.executors import make_executor
-    from trajbench.runner import ExperimentConfig, run_experiment, summarize, with_ablation
-    from trajbench.summary import markdown_summary, text_table
+    from trajbench.experiment import ExperimentConfig, with_ablation
+    from trajbench.metrics.catalogue import check_units
+    from trajbench.planner_options import parse_planner_options
+    from trajbench.registry import PPO_ABLATIONS
+    from trajbench.runner import run_experiment
+    from trajbench.summary import markdown_summary, summarize, text_table
 
-    selected = split_list(planners) or ("all",)
+    check_units(units)
+    selected = tuple(p.strip() for p in planners.split(","))
+    registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
+    kwargs = parse_planner_options(planner_opts, selected)
+    if ablation and "ppo" in kwargs:  # the ablation variants are ppo with another reward
+        kwargs.update({name: dict(kwargs["ppo"]) for name in PPO_ABLATIONS})
     config = ExperimentConfig(
+        planner_kwargs=kwargs,
         planners=with_ablation(selected) if ablation else selected,
         dataset=dataset,
         subjects=split_list(subjects),
@@ -132,8 +156,9 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         progress=progress,
         resume=resume,
     )
+    unvalidated = None
     if validate_with != "none":
-        from trajbench.validation import describe, validate_results
+        from trajbench.validate.results import describe, validate_results
 
         if validate_with == "link" and not link:
             raise InputError("--validate link needs --link udp://HOST:PORT", field="link")
@@ -147,46 +172,78 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
             progress=progress,
         )
         click.echo(describe(summary), err=True)
-    rows = summarize(outcome.records)
-    click.echo(text_table(rows))
-    md = markdown_summary(rows, outcome.db_path, outcome.experiment_id)
+        unvalidated = summary
+    for notice in outcome.notices:
+        click.echo(f"warning: {notice}", err=True)
+    result = summarize(outcome.db_path, outcome.experiment_id, units)
+    click.echo(text_table(result))
+    md = markdown_summary(result, outcome.db_path)
     (Path(out_dir) / "summary.md").write_text(md, encoding="utf-8")
     click.echo(f"\nresults: {outcome.db_path} (experiment {outcome.experiment_id})")
     click.echo(f"summary: {Path(out_dir) / 'summary.md'}")
     if report:
         from trajbench.report import write_report
 
-        click.echo(f"report: {write_report(outcome.db_path, out_dir, outcome.experiment_id)}")
+        path = write_report(outcome.db_path, out_dir, outcome.experiment_id, units=units)
+        click.echo(f"report: {path}")
+    if unvalidated is not None:  # the results are stored; the exit code says what is missing
+        exit_if_failed(len(unvalidated.failed), unvalidated.attempted,
+                       f"runs could not be validated on {unvalidated.source}")  # fmt: skip
 
 
 @main.command()
 @click.argument("results", type=click.Path(dir_okay=True))
 @click.option(
-    "--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True
+    "--format",
+    "fmt",
+    type=click.Choice(["csv", "json", "mot"]),
+    default="csv",
+    show_default=True,
+    help="Metrics: csv or json. With --trajectories: csv, json (ROS JointTrajectory) or mot.",
+)
+@click.option(
+    "--trajectories",
+    is_flag=True,
+    default=False,
+    help="Write every stored plan (positions, velocities, accelerations, time from start), one "
+    "file a run, into --out (default: RESULTS/trajectories).",
 )
 @experiment_option
 @click.option(
     "--out",
     "out_file",
-    type=click.Path(dir_okay=False),
+    type=click.Path(),
     default=None,
-    help="Write here instead of standard output.",
+    help="Write here instead of standard output (with --trajectories: a folder).",
 )
 @handle_errors
-def export(results: str, fmt: str, experiment: int | None, out_file: str | None) -> None:
-    """Export the long metric table.
+def export(
+    results: str, fmt: str, trajectories: bool, experiment: int | None, out_file: str | None
+) -> None:
+    """Export the long metric table, or with --trajectories every plan.
 
-    Columns: experiment, trial, planner, seed, status, joint, metric, value.
+    Metric columns: experiment, trial, planner, seed, status, joint, metric, value, unit (SI).
     """
-    from trajbench.store import ResultsStore, export_rows
+    from trajbench.store import ResultsStore, export_rows, results_db
 
-    with ResultsStore(results_path(results), must_exist=True) as store:
-        eid = experiment if experiment is not None else store.latest_experiment()
-        store.experiment(eid)
+    if fmt == "mot" and not trajectories:
+        raise InputError("--format mot writes trajectories: add --trajectories", field="format")
+    db = results_db(results)
+    if trajectories:
+        from trajbench.export import export_trajectories
+
+        folder = Path(out_file) if out_file else db.parent / "trajectories"
+        with ResultsStore(db, readonly=True) as store:
+            eid = store.complete_experiment(experiment)
+            written = export_trajectories(store, eid, folder, fmt)
+        click.echo(f"wrote {len(written) - 1} plans ({fmt}) and {written[-1]}")
+        return
+    with ResultsStore(db, readonly=True) as store:
+        eid = store.complete_experiment(experiment)
         df = export_rows(store, eid)
     text = df.to_csv(index=False) if fmt == "csv" else df.to_json(orient="records", indent=1)
     if out_file:
-        Path(out_file).write_text(text, encoding="utf-8")
+        write_output(out_file, text)
     else:
         click.echo(text, nl=False)
 
@@ -221,6 +278,8 @@ def sweep(config_file: str, out_dir: str, executor: str, workers: int, ray_addre
     text = report(config, results)
     (Path(out_dir) / "sweep.txt").write_text(text + "\n", encoding="utf-8")
     click.echo(text)
+    empty = [r for r in results if r.n == 0]
+    exit_if_failed(len(empty), len(results), "sweep points have no run with a result")
 
 
 @main.command()
@@ -235,6 +294,13 @@ def sweep(config_file: str, out_dir: str, executor: str, workers: int, ray_addre
     help="Render the arm at the keypoints (MuJoCo).",
 )
 @progress_option
+@click.option(
+    "--report/--no-report",
+    default=True,
+    show_default=True,
+    help="Rewrite report.html and report.md in the results folder with the executed motion.",
+)
+@units_option
 @handle_errors
 def validate(
     results: str,
@@ -245,12 +311,23 @@ def validate(
     key_file: str | None,
     render: bool,
     progress: bool,
+    report: bool,
+    units: str,
 ) -> None:
-    """Execute stored plans on the MuJoCo model (or over the link) and store the motion."""
-    from trajbench.validation import describe, validate_results
+    """Execute stored plans on the MuJoCo model (or over the link) and store the motion.
 
+    Prints which mode ran and a tracking summary per planner; exits 1 when any run with a plan
+    could not be validated.
+    """
+    from trajbench.metrics.catalogue import check_units
+
+    check_units(units)
+    from trajbench.store import results_db
+    from trajbench.validate.results import describe, tracking_summary, validate_results
+
+    db = results_db(results)
     summary = validate_results(
-        results_path(results),
+        db,
         source="link" if link else "mujoco",
         experiment_id=experiment,
         planners=split_list(planners),
@@ -261,6 +338,13 @@ def validate(
         progress=progress,
     )
     click.echo(describe(summary))
+    click.echo(tracking_summary(db, summary, units))
+    if report:
+        from trajbench.report import write_report
+
+        click.echo(f"report: {write_report(db, db.parent, summary.experiment_id, units=units)}")
+    exit_if_failed(len(summary.failed), summary.attempted,
+                   f"runs could not be validated on {summary.source}")  # fmt: skip
 
 
 @main.command(name="train-ppo")
@@ -303,12 +387,12 @@ def train_ppo(dataset: str, subjects: str | None, side: str | None, n_keypoints:
 
     from tqdm import tqdm
 
+    from trajbench.experiment import ExperimentConfig, prepare_trials
     from trajbench.planners.ppo import make_config, train
-    from trajbench.runner import ExperimentConfig, experiment_limits, prepare_trials
 
     config = ExperimentConfig(planners=("ppo",), dataset=dataset, subjects=split_list(subjects),
                               side=side, keypoints=n_keypoints)  # fmt: skip
-    limits = experiment_limits(config)
+    limits = config.limits
     trials = prepare_trials(config, limits)
     ppo_config = make_config(profile, ablation, **({"sampling": sampling} if sampling else {}))
     for trial in tqdm(trials, desc="training", unit="trial", disable=not progress):

@@ -1,4 +1,4 @@
-"""What the ``trajbench`` commands share: error handling and exit codes, option groups, paths.
+"""What the ``trajbench`` commands share: error handling and exit codes, and option groups.
 
 Sub-command modules (``trajbench.report.cli``, ``trajbench.data.markers.cli``,
 ``trajbench.validate.link.cli``) import from here, not from ``trajbench.cli``, which imports them.
@@ -10,6 +10,9 @@ file, field and value; nothing written), 130 interrupted.
 from __future__ import annotations
 
 import functools
+import logging
+import os
+import sqlite3
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -18,11 +21,32 @@ from typing import Any, TypeVar
 import click
 
 from trajbench.errors import InputError, MissingDependencyError, TrajbenchError
+from trajbench.interrupts import Interrupted
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130
+
+
+class WarningEcho(logging.Handler):
+    """Warnings of trajbench's modules as the commands print them: one line on stderr,
+    ``trajbench: warning: ...`` (instead of Python's bare last-resort output)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        """Print one record."""
+        try:
+            click.echo(f"trajbench: warning: {' '.join(record.getMessage().split())}", err=True)
+        except Exception:
+            self.handleError(record)
+
+
+def echo_warnings() -> None:
+    """Print the ``trajbench`` loggers' warnings as :class:`WarningEcho` lines (once)."""
+    logger = logging.getLogger("trajbench")
+    if not any(isinstance(h, WarningEcho) for h in logger.handlers):
+        handler = WarningEcho(level=logging.WARNING)
+        logger.addHandler(handler)
 
 
 def _fail(message: str, code: int) -> None:
@@ -39,12 +63,51 @@ def handle_errors(fn: F) -> F:
             return fn(*args, **kwargs)
         except (InputError, MissingDependencyError) as exc:
             _fail(str(exc), EXIT_INPUT)
+        except sqlite3.DatabaseError as exc:  # a damaged results file, found while reading it
+            _fail(f"the results database cannot be read ({exc}); it may be damaged", EXIT_INPUT)
         except TrajbenchError as exc:
             _fail(str(exc), 1)
+        except Interrupted as exc:
+            _fail(exc.message, EXIT_INTERRUPTED)
         except KeyboardInterrupt:
-            _fail("interrupted; the unfinished experiment was removed", EXIT_INTERRUPTED)
+            _fail("interrupted", EXIT_INTERRUPTED)
 
     return wrapper  # type: ignore[return-value]
+
+
+EXIT_FAILED = 1
+"""Exit code of a command some of whose items could not be done (runs not validated, sweep
+points without a result) or of a failed check."""
+
+
+def exit_if_failed(failed: int, total: int, what: str) -> None:
+    """Exit with :data:`EXIT_FAILED` and a count on stderr when ``failed`` of ``total`` items
+    could not be done (``what`` says what, e.g. "runs could not be validated on mujoco")."""
+    if failed:
+        click.echo(f"trajbench: {failed} of {total} {what}", err=True)
+        sys.exit(EXIT_FAILED)
+
+
+def write_output(path: str | Path, text: str) -> Path:
+    """Write a command's output file whole (a temporary file renamed into place, so a failed
+    write leaves no partial file).
+
+    Raises:
+        InputError: when the folder does not exist or is not writable, or ``path`` is a folder.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder; give a file name", source=str(path), field="out")
+    if not path.parent.is_dir():
+        raise InputError(f"the folder {path.parent} does not exist", source=str(path), field="out")
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise InputError(f"cannot write: {exc.strerror}", source=str(path), field="out") from None
+    return path
 
 
 def split_list(value: str | None) -> tuple[str, ...] | None:
@@ -110,8 +173,12 @@ experiment_option = click.option(
 )
 """The experiment of a results database a command reads."""
 
-
-def results_path(path: str) -> Path:
-    """A results database path: the file, or ``results.sqlite`` inside a folder."""
-    p = Path(path)
-    return p / "results.sqlite" if p.is_dir() else p
+units_option = click.option(
+    "--units",
+    default="deg",
+    show_default=True,
+    metavar="deg|rad",
+    help="Units of angles (and their derivatives) in the report and the summary.",
+)
+"""The display units of ``run``, ``report`` and ``validate`` (checked by the command itself, so
+that a bad value is one line and exit 2, like every other bad input)."""

@@ -75,7 +75,8 @@ class PlannerSpec:
                     f"{hint}"
                 ) from exc
             raise
-        return getattr(module, attr)
+        planner_class: type[Planner] = getattr(module, attr)
+        return planner_class
 
     def make(self, **kwargs: Any) -> Planner:
         """Construct the planner; ``kwargs`` override the spec's defaults."""
@@ -177,18 +178,33 @@ def resolve(selection: str | list[str]) -> list[PlannerSpec]:
 
     Raises:
         UnknownPlannerError: for the first unknown id.
+        InputError: for an empty selection, an empty item, or a planner selected twice.
     """
     if isinstance(selection, str):
-        selection = [s.strip() for s in selection.split(",") if s.strip()]
+        selection = [s.strip() for s in selection.split(",")]
+    if any(not s for s in selection) and any(selection):
+        raise InputError(
+            f"empty planner id in {','.join(selection)!r}", field="planners", value=selection
+        )
     if "all" in selection:
         if len(selection) > 1:
             raise InputError(
                 f"'all' cannot be combined with other planners: {selection}", field="planners"
             )
         return specs()
-    if not selection:
-        raise InputError("no planners selected", field="planners")
-    return [spec(s) for s in selection]
+    if not any(selection):
+        raise InputError("no planners selected; give ids or 'all'", field="planners")
+    found = [spec(s) for s in selection]
+    seen: dict[str, str] = {}
+    for asked, got in zip(selection, found, strict=True):
+        if got.id in seen:
+            raise InputError(
+                f"planner {got.id!r} selected twice (as {seen[got.id]!r} and {asked!r})",
+                field="planners",
+                value=asked,
+            )
+        seen[got.id] = asked
+    return found
 
 
 def _register_builtins() -> None:
@@ -197,6 +213,8 @@ def _register_builtins() -> None:
          "fifth-order polynomial through the keypoints (the paper's baseline)"),
         ("quintic-rest-v1", "trajbench.planners.quintic:RestToRestQuinticPlanner", None,
          "fifth-order polynomial, at rest at every keypoint"),
+        ("quintic-c4-v1", "trajbench.planners.quintic:GlobalQuinticPlanner", None,
+         "C4 quintic spline through the keypoints (their minimum-jerk interpolant)"),
         ("spline-v1", "trajbench.planners.spline:SplinePlanner", None,
          "clamped cubic spline through the keypoints (the paper's reference Q_ref)"),
         ("ppo-v1", "trajbench.planners.ppo:PPOPlanner", "rl",

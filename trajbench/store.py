@@ -11,7 +11,9 @@ Tables (full schema and meaning in ``docs/results.md``):
 - ``trajectory``: the planned (or executed) joint angles as a float64 blob;
 - ``series``: other time series of a run (training curves, tracking errors).
 
-Every write is a transaction; a run and all its rows land together or not at all.
+Every write is a transaction; a run and all its rows land together or not at all. The schema's
+version is in ``meta``; a file of an older version is migrated when opened, one of a newer version
+or without the trajbench schema is refused untouched.
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ import json
 import sqlite3
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +29,14 @@ import numpy as np
 import pandas as pd
 
 from trajbench.errors import InputError
+from trajbench.metrics.catalogue import MetricRow, spec
+from trajbench.tasks import RunRecord
 
-SCHEMA_VERSION = 1
+RESULTS_FILE = "results.sqlite"
+"""The results database's file name inside a results folder."""
+
+SCHEMA_VERSION = 2
+"""Version of the schema below; 1 lacked the run's keypoint tolerance and passage times."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -70,6 +77,8 @@ CREATE TABLE IF NOT EXISTS run (
     params_json TEXT NOT NULL,
     info_json TEXT NOT NULL,
     finished_utc TEXT NOT NULL,
+    keypoint_tolerance REAL,
+    passage_times_json TEXT,
     UNIQUE (experiment_id, trial, planner_id, seed)
 );
 CREATE TABLE IF NOT EXISTS metric (
@@ -101,51 +110,25 @@ CREATE INDEX IF NOT EXISTS metric_by_name ON metric (name, joint);
 CREATE INDEX IF NOT EXISTS run_by_experiment ON run (experiment_id, planner);
 """
 
-EXPORT_COLUMNS = ("experiment", "trial", "planner", "seed", "status", "joint", "metric", "value")
+MIGRATIONS: dict[int, str] = {
+    1: """
+    ALTER TABLE run ADD COLUMN keypoint_tolerance REAL;
+    ALTER TABLE run ADD COLUMN passage_times_json TEXT;
+    UPDATE run SET keypoint_tolerance = json_extract(info_json, '$.keypoint_tolerance'),
+                   passage_times_json = json_extract(info_json, '$.passage_times');
+    """,
+}
+"""SQL that brings a database of version N to version N + 1."""
+
+EXPORT_COLUMNS = (
+    "experiment", "trial", "planner", "seed", "status", "joint", "metric", "value", "unit",
+)  # fmt: skip
 
 
-@dataclass(frozen=True)
-class MetricValue:
-    """One metric row to store: joint ``"1".."4"`` or ``"all"``, metric name, value."""
-
-    joint: str
-    name: str
-    value: float
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    """Everything stored for one (trial, planner, seed).
-
-    Attributes:
-        trial: trial id.
-        planner: planner name (``quintic``).
-        planner_id: versioned id (``quintic-v1``).
-        seed: the seed of the run.
-        status: the status string.
-        message: the planner's message.
-        plan_time_s: wall time of planning [s].
-        params: planner parameters.
-        info: solver details (JSON-serialisable).
-        metrics: metric rows of the planned trajectory.
-        q: planned joint angles [rad], shape (N, 4), or None.
-        dt: sample period of ``q`` [s].
-        series: extra time series, ``{(name, joint): (step, values)}``.
-    """
-
-    trial: str
-    planner: str
-    planner_id: str
-    seed: int
-    status: str
-    message: str
-    plan_time_s: float | None
-    params: dict[str, Any]
-    info: dict[str, Any]
-    metrics: tuple[MetricValue, ...] = ()
-    q: np.ndarray | None = None
-    dt: float | None = None
-    series: tuple[tuple[str, str, float, np.ndarray], ...] = ()
+def results_db(path: str | Path) -> Path:
+    """A results database path: the file itself, or :data:`RESULTS_FILE` inside a folder."""
+    p = Path(path)
+    return p / RESULTS_FILE if p.is_dir() else p
 
 
 def _blob(values: np.ndarray) -> bytes:
@@ -189,25 +172,123 @@ class ResultsStore:
     Args:
         path: the SQLite file; created with the schema if it does not exist.
         must_exist: raise :class:`InputError` instead of creating a missing file.
+        readonly: open for reading only (``export``, ``report``, ``check``): nothing in the
+            file or beside it is changed, not even the journal mode, and a file on read-only
+            media can be read. An older schema is read as it is, without migrating.
     """
 
-    def __init__(self, path: str | Path, *, must_exist: bool = False) -> None:
+    def __init__(
+        self, path: str | Path, *, must_exist: bool = False, readonly: bool = False
+    ) -> None:
         self.path = Path(path)
-        if must_exist and not self.path.is_file():
-            raise InputError("results database not found", source=str(self.path))
-        self.conn = sqlite3.connect(self.path, timeout=30.0)
+        self.readonly = readonly
+        if (must_exist or readonly) and not self.path.is_file():
+            what = "is a folder, not a results database" if self.path.is_dir() else "not found"
+            raise InputError(f"results database {what}", source=str(self.path))
+        self.conn = self._connect()
         try:
+            version = self._check_schema()
+            if readonly:
+                if version is None:
+                    raise InputError("not a trajbench results database: it is empty",
+                                     source=str(self.path))  # fmt: skip
+                return
             self.conn.execute("PRAGMA foreign_keys = ON")
             self.conn.execute("PRAGMA journal_mode = WAL")
             with self.conn:
-                self.conn.executescript(SCHEMA)
-                self.conn.execute(
-                    "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                    (str(SCHEMA_VERSION),),
-                )
+                if version is None:
+                    self.conn.executescript(SCHEMA)
+                    self.conn.execute(
+                        "INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
+                    )
+                else:
+                    self._migrate(version)
         except sqlite3.DatabaseError as exc:
             self.conn.close()
             raise InputError(f"not a trajbench results database: {exc}", source=str(path)) from None
+        except BaseException:
+            self.conn.close()
+            raise
+
+    def _connect(self) -> sqlite3.Connection:
+        """A connection; read-only ones never write, and fall back to SQLite's immutable mode
+        for a file on read-only media (where even a reader's shared-memory file cannot be
+        made)."""
+        if not self.readonly:
+            try:
+                return sqlite3.connect(self.path, timeout=30.0)
+            except sqlite3.OperationalError as exc:
+                raise InputError(
+                    f"cannot open or create the results database: {exc}", source=str(self.path)
+                ) from None
+        uri = self.path.resolve().as_uri()
+        conn = sqlite3.connect(f"{uri}?mode=ro", uri=True, timeout=30.0)
+        try:
+            conn.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
+            return conn
+        except sqlite3.OperationalError:
+            conn.close()
+            return sqlite3.connect(f"{uri}?mode=ro&immutable=1", uri=True, timeout=30.0)
+        except sqlite3.DatabaseError:
+            conn.close()
+            raise
+
+    def _check_schema(self) -> int | None:
+        """The file's schema version, None for an empty file; refuses a foreign or newer file
+        before anything is written to it."""
+        tables = {
+            str(r[0])
+            for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        }
+        if not tables:
+            return None
+        row = None
+        if "meta" in tables:
+            row = self.conn.execute(
+                "SELECT value FROM meta WHERE key = 'schema_version'"
+            ).fetchone()
+        if row is None or not str(row[0]).isdigit():
+            raise InputError(
+                f"not a trajbench results database: it holds other tables "
+                f"({', '.join(sorted(tables)[:5])}) and no trajbench schema version; "
+                "left untouched",
+                source=str(self.path),
+            )
+        version = int(row[0])
+        if version > SCHEMA_VERSION:
+            raise InputError(
+                f"written by a newer trajbench (schema version {version}); this version reads "
+                f"up to {SCHEMA_VERSION}: upgrade trajbench",
+                source=str(self.path),
+                field="schema_version",
+                value=version,
+            )
+        return version
+
+    def _migrate(self, version: int) -> None:
+        """Bring an older schema up to :data:`SCHEMA_VERSION` (inside the open transaction)."""
+        for v in range(version, SCHEMA_VERSION):
+            for statement in MIGRATIONS[v].split(";"):
+                if statement.strip():
+                    self.conn.execute(statement)
+        if version < SCHEMA_VERSION:
+            self.conn.execute(
+                "UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),)
+            )
+
+    def _frame(self, sql: str, params: tuple[Any, ...] = ()) -> pd.DataFrame:
+        """A query's rows as a table.
+
+        Raises:
+            InputError: when the file cannot be read (damaged pages, a foreign layout).
+        """
+        try:
+            return pd.read_sql_query(sql, self.conn, params=params)
+        except (sqlite3.DatabaseError, pd.errors.DatabaseError) as exc:
+            raise InputError(
+                f"the results database cannot be read ({exc}); it may be damaged",
+                source=str(self.path),
+            ) from None
 
     def close(self) -> None:
         """Close the connection."""
@@ -244,7 +325,7 @@ class ResultsStore:
                 " git_commit, host) VALUES (?, ?, 'running', ?, ?, ?, ?)",
                 (name, created_utc, to_json(config), to_json(versions), git_commit, host),
             )
-            return int(cur.lastrowid)
+            return int(cur.lastrowid or 0)
 
     def add_trials(self, experiment_id: int, trials: Iterable[dict[str, Any]]) -> None:
         """Insert trial rows: dicts with trial, subject, side, source, duration_s, keypoints,
@@ -270,10 +351,11 @@ class ResultsStore:
     def add_run(self, experiment_id: int, record: RunRecord, finished_utc: str) -> int:
         """Insert one run with its metrics, trajectory and series, atomically; returns its id."""
         with self.transaction() as c:
+            passage = record.passage_times
             cur = c.execute(
                 "INSERT INTO run (experiment_id, trial, planner, planner_id, seed, status, message,"
-                " plan_time_s, params_json, info_json, finished_utc)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " plan_time_s, params_json, info_json, finished_utc, keypoint_tolerance,"
+                " passage_times_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     experiment_id,
                     record.trial,
@@ -286,9 +368,11 @@ class ResultsStore:
                     to_json(record.params),
                     to_json(record.info),
                     finished_utc,
+                    record.keypoint_tolerance,
+                    None if passage is None else to_json(list(passage)),
                 ),
             )
-            run_id = int(cur.lastrowid)
+            run_id = int(cur.lastrowid or 0)
             self._insert_metrics(c, run_id, "plan", record.metrics)
             if record.q is not None and record.dt is not None:
                 c.execute(
@@ -303,7 +387,7 @@ class ResultsStore:
 
     @staticmethod
     def _insert_metrics(
-        c: sqlite3.Connection, run_id: int, source: str, metrics: Iterable[MetricValue]
+        c: sqlite3.Connection, run_id: int, source: str, metrics: Iterable[MetricRow]
     ) -> None:
         c.executemany(
             "INSERT OR REPLACE INTO metric VALUES (?, ?, ?, ?, ?)",
@@ -317,7 +401,7 @@ class ResultsStore:
         self,
         run_id: int,
         source: str,
-        metrics: Iterable[MetricValue],
+        metrics: Iterable[MetricRow],
         *,
         q: np.ndarray | None = None,
         dt: float | None = None,
@@ -326,7 +410,9 @@ class ResultsStore:
         """Store an executed motion of a run (``source`` is ``mujoco`` or ``link``), replacing
         any earlier one of that source."""
         if source == "plan":
-            raise ValueError("source 'plan' is reserved for planned trajectories")
+            raise InputError(
+                "source 'plan' is reserved for planned trajectories", field="source", value=source
+            )
         with self.transaction() as c:
             for table in ("metric", "trajectory", "series"):
                 c.execute(f"DELETE FROM {table} WHERE run_id = ? AND source = ?", (run_id, source))
@@ -361,7 +447,7 @@ class ResultsStore:
     def experiments(self, *, include_incomplete: bool = False) -> pd.DataFrame:
         """The experiments, newest last."""
         where = "" if include_incomplete else "WHERE status = 'complete'"
-        return pd.read_sql_query(f"SELECT * FROM experiment {where} ORDER BY id", self.conn)
+        return self._frame(f"SELECT * FROM experiment {where} ORDER BY id")
 
     def latest_experiment(self) -> int:
         """Id of the newest complete experiment.
@@ -376,6 +462,25 @@ class ResultsStore:
             raise InputError("no complete experiment in the database", source=str(self.path))
         return int(row[0])
 
+    def complete_experiment(self, experiment_id: int | None = None) -> int:
+        """The id of a complete experiment: ``experiment_id`` (checked) or the newest.
+
+        Raises:
+            InputError: when there is no such experiment, or it is still running or was
+                interrupted (its results are partial).
+        """
+        eid = self.latest_experiment() if experiment_id is None else int(experiment_id)
+        status = self.experiment(eid)["status"]
+        if status != "complete":
+            raise InputError(
+                f"experiment {eid} is {status!r}, not 'complete': its results are partial "
+                "(`trajbench run --resume` with its options completes it)",
+                source=str(self.path),
+                field="experiment",
+                value=eid,
+            )
+        return eid
+
     def experiment(self, experiment_id: int) -> dict[str, Any]:
         """One experiment row as a dict, with ``config`` and ``versions`` decoded."""
         cur = self.conn.execute("SELECT * FROM experiment WHERE id = ?", (experiment_id,))
@@ -389,18 +494,16 @@ class ResultsStore:
 
     def runs(self, experiment_id: int) -> pd.DataFrame:
         """The runs of an experiment."""
-        return pd.read_sql_query(
+        return self._frame(
             "SELECT * FROM run WHERE experiment_id = ? ORDER BY id",
-            self.conn,
             params=(experiment_id,),
         )
 
     def trials(self, experiment_id: int) -> pd.DataFrame:
         """The trials of an experiment (without the recorded blobs)."""
-        return pd.read_sql_query(
+        return self._frame(
             "SELECT experiment_id, trial, subject, side, source, duration_s, keypoints_json,"
             " fit_json FROM trial WHERE experiment_id = ? ORDER BY trial",
-            self.conn,
             params=(experiment_id,),
         )
 
@@ -421,14 +524,44 @@ class ResultsStore:
         """
         where = "" if source is None else "AND m.source = ?"
         params: tuple[Any, ...] = (experiment_id,) if source is None else (experiment_id, source)
-        return pd.read_sql_query(
+        return self._frame(
             "SELECT r.experiment_id AS experiment, r.trial, r.planner, r.seed, r.status, m.source,"
             " m.joint, m.name AS metric, m.value, r.id AS run_id FROM metric m"
             " JOIN run r ON r.id = m.run_id"
             f" WHERE r.experiment_id = ? {where} ORDER BY r.id, m.source, m.name, m.joint",
-            self.conn,
             params=params,
         )
+
+    def run_records(self, experiment_id: int) -> list[RunRecord]:
+        """The runs of an experiment as records with their plan metrics (no trajectories or
+        series), in the order they were stored."""
+        metrics: dict[int, list[MetricRow]] = {}
+        for run_id, joint, name, value in self.conn.execute(
+            "SELECT m.run_id, m.joint, m.name, m.value FROM metric m JOIN run r ON r.id = m.run_id"
+            " WHERE r.experiment_id = ? AND m.source = 'plan' ORDER BY m.rowid",
+            (experiment_id,),
+        ):
+            value = float("nan") if value is None else float(value)
+            metrics.setdefault(int(run_id), []).append(MetricRow(str(joint), str(name), value))
+        out = []
+        for row in self.conn.execute(
+            "SELECT id, trial, planner, planner_id, seed, status, message, plan_time_s,"
+            " params_json, info_json, keypoint_tolerance, passage_times_json FROM run"
+            " WHERE experiment_id = ? ORDER BY id",
+            (experiment_id,),
+        ):
+            run_id, trial, planner, planner_id, seed, status, message, plan_time = row[:8]
+            params, info, tol, passage = row[8:]
+            out.append(RunRecord(
+                trial=str(trial), planner=str(planner), planner_id=str(planner_id),
+                seed=int(seed), status=str(status), message=str(message),
+                plan_time_s=None if plan_time is None else float(plan_time),
+                params=json.loads(params), info=json.loads(info),
+                metrics=tuple(metrics.get(int(run_id), ())),
+                keypoint_tolerance=None if tol is None else float(tol),
+                passage_times=None if passage is None else tuple(json.loads(passage)),
+            ))  # fmt: skip
+        return out
 
     def trajectory(self, run_id: int, source: str = "plan") -> tuple[float, np.ndarray] | None:
         """A stored trajectory: (dt [s], q [rad] shape (N, 4)), or None."""
@@ -469,7 +602,9 @@ class ResultsStore:
 
 
 def export_rows(store: ResultsStore, experiment_id: int) -> pd.DataFrame:
-    """The long metric table with the export columns of ``trajbench export``."""
+    """The long metric table with the export columns of ``trajbench export``: an executed
+    motion's metrics are named ``SOURCE:NAME``; ``unit`` is the catalogue's (SI)."""
     df = store.metrics(experiment_id, source=None)
+    df["unit"] = [spec(name).unit for name in df["metric"]]
     df["metric"] = np.where(df["source"] == "plan", df["metric"], df["source"] + ":" + df["metric"])
     return df[list(EXPORT_COLUMNS)]

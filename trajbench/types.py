@@ -18,7 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajbench.errors import InputError
+from trajbench.errors import InputError, InvalidTrajectoryError
+
+FloatArray = NDArray[np.float64]
+"""A float64 array (shapes are given where each is used)."""
 
 JOINT_NAMES: tuple[str, ...] = ("shoulder_hadd", "shoulder_flex", "elbow_flex", "forearm_pronation")
 """The robot's joints, J1..J4, in the order used by every ``(..., 4)`` array."""
@@ -32,7 +35,7 @@ MIN_SAMPLES = 5
 """Fewest samples of a Trajectory: the jerk stencil needs five."""
 
 
-def _frozen_array(value: ArrayLike, name: str, *, ndim: int, source: str | None) -> NDArray:
+def _frozen_array(value: ArrayLike, name: str, *, ndim: int, source: str | None) -> FloatArray:
     """Return ``value`` as a read-only float64 array, checking its rank and finiteness."""
     arr = np.array(value, dtype=np.float64, copy=True)
     if arr.ndim != ndim:
@@ -54,7 +57,7 @@ def _frozen_array(value: ArrayLike, name: str, *, ndim: int, source: str | None)
     return arr
 
 
-def _check_joint_columns(arr: NDArray, name: str, source: str | None) -> None:
+def _check_joint_columns(arr: FloatArray, name: str, source: str | None) -> None:
     if arr.shape[-1] != N_JOINTS:
         raise InputError(
             f"expected {N_JOINTS} joint columns {JOINT_NAMES}, got shape {arr.shape}",
@@ -63,7 +66,7 @@ def _check_joint_columns(arr: NDArray, name: str, source: str | None) -> None:
         )
 
 
-def _check_increasing(t: NDArray, name: str, source: str | None) -> None:
+def _check_increasing(t: FloatArray, name: str, source: str | None) -> None:
     steps = np.diff(t)
     if steps.size and not (steps > 0).all():
         i = int(np.argmax(steps <= 0))
@@ -79,7 +82,7 @@ def _check_increasing(t: NDArray, name: str, source: str | None) -> None:
 
 def _timed_angles(
     t: ArrayLike, q: ArrayLike, source: str | None, unit: str
-) -> tuple[NDArray, NDArray]:
+) -> tuple[FloatArray, FloatArray]:
     """Validated, read-only times (N,) and joint angles (N, 4): finite, matching lengths, at
     least two, strictly increasing times. ``unit`` names the rows in messages."""
     t = _frozen_array(t, "t", ndim=1, source=source)
@@ -91,6 +94,26 @@ def _timed_angles(
         raise InputError(f"need at least 2 {unit}, got {t.shape[0]}", source=source, field="t")
     _check_increasing(t, "t", source)
     return t, q
+
+
+SIDES: tuple[str, ...] = ("L", "R")
+"""The arms: left and right."""
+
+
+def checked_side(
+    side: object, *, source: str | None = None, field: str = "side", normalise: bool = False
+) -> str:
+    """``side`` if it is ``"L"`` or ``"R"`` (with ``normalise``, case and spaces are ignored).
+
+    Raises:
+        InputError: for anything else, naming the source and field.
+    """
+    norm = side.strip().upper() if normalise and isinstance(side, str) else side
+    if norm not in SIDES:
+        raise InputError(
+            f"side must be 'L' or 'R', got {side!r}", source=source, field=field, value=side
+        )
+    return str(norm)
 
 
 class Status(enum.StrEnum):
@@ -122,8 +145,8 @@ class JointSeries:
             frame fixed to the robot base); see ``docs/data.md``.
     """
 
-    t: NDArray
-    q: NDArray
+    t: FloatArray
+    q: FloatArray
     source: str = ""
     subject: str = ""
     side: str = "R"
@@ -133,10 +156,7 @@ class JointSeries:
     def __post_init__(self) -> None:
         src = self.source or None
         t, q = _timed_angles(self.t, self.q, src, "samples")
-        if self.side not in ("L", "R"):
-            raise InputError(
-                f"side must be 'L' or 'R', got {self.side!r}", source=src, field="side"
-            )
+        checked_side(self.side, source=src)
         if self.frame not in ("anatomical", "lab"):
             raise InputError(
                 f"frame must be 'anatomical' or 'lab', got {self.frame!r}",
@@ -167,8 +187,8 @@ class Keypoints:
         source: the trial the keypoints came from (a readable id).
     """
 
-    t: NDArray
-    q: NDArray
+    t: FloatArray
+    q: FloatArray
     source: str = ""
 
     def __post_init__(self) -> None:
@@ -203,12 +223,12 @@ class Limits:
         v_safe: comfortable velocity [rad/s], shape (4,), ``v_safe <= v_max`` (eq. 10's V_safe).
     """
 
-    q_min: NDArray
-    q_max: NDArray
-    v_max: NDArray
-    a_max: NDArray
-    j_max: NDArray
-    v_safe: NDArray
+    q_min: FloatArray
+    q_max: FloatArray
+    v_max: FloatArray
+    a_max: FloatArray
+    j_max: FloatArray
+    v_safe: FloatArray
 
     def __post_init__(self) -> None:
         for name in ("q_min", "q_max", "v_max", "a_max", "j_max", "v_safe"):
@@ -238,14 +258,21 @@ class Limits:
 
 @dataclass(frozen=True)
 class Derivatives:
-    """Time derivatives of a trajectory, each of shape (N, 4)."""
+    """Time derivatives of a trajectory.
 
-    qd: NDArray  # [rad/s]
-    qdd: NDArray  # [rad/s^2]
-    qddd: NDArray  # [rad/s^3]
+    Attributes:
+        qd: velocity [rad/s] at the samples, shape (N, 4).
+        qdd: acceleration [rad/s^2] at the samples, shape (N, 4).
+        qddd: jerk [rad/s^3] on the sample intervals [t_n, t_n+1], shape (N - 1, 4) (see
+            :func:`interval_jerk`).
+    """
+
+    qd: FloatArray
+    qdd: FloatArray
+    qddd: FloatArray
 
 
-def stencil_weights(offsets: NDArray, order: int) -> NDArray:
+def stencil_weights(offsets: FloatArray, order: int) -> FloatArray:
     """Finite-difference weights for the ``order``-th derivative at 0 from samples at ``offsets``.
 
     Solves the Taylor (Vandermonde) system sum_k w_k o_k^p / p! = [p == order], p < len(offsets).
@@ -262,24 +289,24 @@ def stencil_weights(offsets: NDArray, order: int) -> NDArray:
     vander = offsets[None, :] ** powers[:, None]
     rhs = np.zeros(len(offsets))
     rhs[order] = float(np.prod(np.arange(1, order + 1)))
-    return np.linalg.solve(vander, rhs)
+    return np.asarray(np.linalg.solve(vander, rhs), dtype=np.float64)
 
 
-# Stencil width per derivative order: second-order accurate in the interior (central, 3, 3 and
-# 5 points) and at the ends (one-sided, 3, 4 and 5 points).
-_INTERIOR_WIDTH = {1: 3, 2: 3, 3: 5}
-_EDGE_WIDTH = {1: 3, 2: 4, 3: 5}
+# Stencil width per derivative order: second-order accurate in the interior (central, 3 points)
+# and at the ends (one-sided, 3 and 4 points).
+_INTERIOR_WIDTH = {1: 3, 2: 3}
+_EDGE_WIDTH = {1: 3, 2: 4}
 
 
 @functools.lru_cache(maxsize=64)
-def _cached_weights(offsets: tuple[int, ...], order: int) -> NDArray:
+def _cached_weights(offsets: tuple[int, ...], order: int) -> FloatArray:
     """:func:`stencil_weights` of integer offsets, solved once per stencil (read-only)."""
     weights = stencil_weights(np.array(offsets), order)
     weights.setflags(write=False)
     return weights
 
 
-def _derivative(q: NDArray, dt: float, order: int) -> NDArray:
+def _derivative(q: FloatArray, dt: float, order: int) -> FloatArray:
     """The ``order``-th derivative of uniformly sampled ``q`` (shape (N, J)), second-order
     accurate everywhere."""
     n = q.shape[0]
@@ -296,23 +323,56 @@ def _derivative(q: NDArray, dt: float, order: int) -> NDArray:
     return out / dt**order
 
 
-def finite_differences(q: NDArray, dt: float) -> Derivatives:
+def interval_jerk(q: FloatArray, dt: float) -> FloatArray:
+    """The jerk of a sampled motion on each sample interval, a value an interval.
+
+    On the interval [t_n, t_n+1] the jerk is that of the cubic through the four samples nearest
+    to it: n - 1 .. n + 2, the third difference (q_n+2 - 3 q_n+1 + 3 q_n - q_n-1) / dt^3
+    (second-order accurate at the interval's midpoint); the first and the last interval, which
+    have no sample beyond them, take the cubic through the first (last) four samples, as their
+    neighbour does. Two properties make it the measure of smoothness:
+
+    - it sees every frequency the grid can carry: its gain is (2 sin(w/2))^3 / dt^3, zero only
+      for w = 0, where every central stencil at the samples cancels the odd-even zigzag
+      q_n = (-1)^n exactly;
+    - each value is a positive average of the true jerk around it (its Peano kernel is the
+      quadratic B-spline), so no plan can score smoother than its motion is, at the ends
+      included (an extrapolated end value would have a kernel of changing sign).
+
+    The price is first-order accuracy on the two end intervals (their value is the jerk
+    1.5 samples in): ``docs/metrics.md``.
+
+    Args:
+        q: joint angles [rad], shape (N, J), N >= 5.
+        dt: sample period [s].
+
+    Returns:
+        Jerk [rad/s^3], shape (N - 1, J).
+    """
+    q = np.asarray(q, dtype=float)
+    inner = np.diff(q, n=3, axis=0) / dt**3  # intervals 1 .. N - 3
+    return np.vstack([inner[:1], inner, inner[-1:]])
+
+
+def finite_differences(q: FloatArray, dt: float) -> Derivatives:
     """Velocity, acceleration and jerk of uniformly sampled positions, the one way for all planners.
 
-    Each derivative is taken directly from the positions with second-order accurate stencils:
-    central in the interior (3 points for velocity and acceleration, 5 for jerk) and one-sided of
-    the same order near the ends (3, 4 and 5 points), so the jerk at the boundaries is not biased
-    as repeated differencing would make it (``docs/metrics.md``).
+    Velocity and acceleration are taken at the samples directly from the positions with
+    second-order accurate stencils: central in the interior (3 points) and one-sided of the same
+    order at the ends (3 and 4 points), so they are not biased there as repeated differencing
+    would make them. The jerk is taken on the sample intervals (:func:`interval_jerk`), so that
+    it sees every frequency the grid can carry (``docs/metrics.md``).
 
     Args:
         q: joint angles [rad], shape (N, 4), N >= 5.
         dt: sample period [s].
 
     Returns:
-        The derivatives, each of shape (N, 4).
+        The derivatives: velocity and acceleration of shape (N, 4), jerk of shape (N - 1, 4).
     """
     q = np.asarray(q, dtype=float)
-    qd, qdd, qddd = (_derivative(q, dt, m) for m in (1, 2, 3))
+    qd, qdd = (_derivative(q, dt, m) for m in (1, 2))
+    qddd = interval_jerk(q, dt)
     for arr in (qd, qdd, qddd):
         arr.setflags(write=False)
     return Derivatives(qd, qdd, qddd)
@@ -330,10 +390,20 @@ class Trajectory:
     """
 
     dt: float
-    q: NDArray
-    keypoint_times: NDArray | None = None
+    q: FloatArray
+    keypoint_times: FloatArray | None = None
 
     def __post_init__(self) -> None:
+        try:
+            self._validate()
+        except InvalidTrajectoryError:
+            raise
+        except InputError as exc:
+            raise InvalidTrajectoryError(
+                exc.detail, source=exc.source, field=exc.field, joint=exc.joint, value=exc.value
+            ) from None
+
+    def _validate(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise InputError(f"dt must be a positive finite number, got {self.dt!r}", field="dt")
         q = _frozen_array(self.q, "q", ndim=2, source=None)
@@ -364,9 +434,9 @@ class Trajectory:
         return (self.n_samples - 1) * self.dt
 
     @cached_property
-    def t(self) -> NDArray:
+    def t(self) -> FloatArray:
         """Sample times [s], shape (N,)."""
-        t = np.arange(self.n_samples) * self.dt
+        t = np.arange(self.n_samples, dtype=np.float64) * self.dt
         t.setflags(write=False)
         return t
 
@@ -376,21 +446,28 @@ class Trajectory:
         return finite_differences(self.q, self.dt)
 
     @property
-    def qd(self) -> NDArray:
+    def qd(self) -> FloatArray:
         """Joint velocities [rad/s], shape (N, 4)."""
         return self.derivatives.qd
 
     @property
-    def qdd(self) -> NDArray:
+    def qdd(self) -> FloatArray:
         """Joint accelerations [rad/s^2], shape (N, 4)."""
         return self.derivatives.qdd
 
     @property
-    def qddd(self) -> NDArray:
-        """Joint jerks [rad/s^3], shape (N, 4)."""
+    def qddd(self) -> FloatArray:
+        """Joint jerks [rad/s^3] on the sample intervals, shape (N - 1, 4)."""
         return self.derivatives.qddd
 
-    def at(self, times: ArrayLike) -> NDArray:
+    @cached_property
+    def jerk_times(self) -> FloatArray:
+        """Midpoints of the sample intervals [s], shape (N - 1,): where :attr:`qddd` applies."""
+        t = (np.arange(self.n_samples - 1, dtype=np.float64) + 0.5) * self.dt
+        t.setflags(write=False)
+        return t
+
+    def at(self, times: ArrayLike) -> FloatArray:
         """Joint angles [rad] at ``times`` [s] (clipped to [0, duration]), shape (M, 4).
 
         Interpolated by a not-a-knot cubic spline through the samples, so that a keypoint
@@ -400,7 +477,7 @@ class Trajectory:
         from scipy.interpolate import CubicSpline
 
         times = np.clip(np.asarray(times, dtype=float), 0.0, self.duration)
-        return CubicSpline(self.t, self.q, axis=0)(times)
+        return np.asarray(CubicSpline(self.t, self.q, axis=0)(times), dtype=np.float64)
 
 
 @dataclass(frozen=True)

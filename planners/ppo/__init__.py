@@ -4,6 +4,7 @@ reference in a Gymnasium environment under the multi-objective reward (``docs/pp
 Needs the ``rl`` extra (torch, stable-baselines3, gymnasium).
 """
 
+from trajbench.planners.ppo.batch_training import train
 from trajbench.planners.ppo.config import (
     ABLATIONS,
     PROFILES,
@@ -15,7 +16,7 @@ from trajbench.planners.ppo.config import (
 )
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.planner import PPOPlanner
-from trajbench.planners.ppo.training import TrainedPolicy, load, train
+from trajbench.planners.ppo.training import TrainedPolicy, load
 
 __all__ = [
     "ABLATIONS",

@@ -16,7 +16,7 @@ Several seeds and several trials train in lockstep in one process (:func:`train_
 batched environment computes every copy's rollout, and each model then takes its own update.
 Each model keeps its own generators (exploration noise, and the NumPy global state that
 stable-baselines3 shuffles minibatches with), so a seed's result does not depend on which other
-seeds or trials train beside it.
+seeds or trials train beside it. :func:`train` is the entry point for one trial, either loop.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -37,8 +38,12 @@ from trajbench.planners.ppo.callbacks import EpisodeStepDecay, TrainingMonitor
 from trajbench.planners.ppo.config import PPOConfig
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.kinematics import ArmLengths
-from trajbench.planners.ppo.policy import gaussian_entropy, gaussian_log_prob
-from trajbench.planners.ppo.reward import Reward, RewardFactory
+from trajbench.planners.ppo.policy import (
+    StateDependentStdPolicy,
+    gaussian_entropy,
+    gaussian_log_prob,
+)
+from trajbench.planners.ppo.reward import ACTION_DIM, Reward, RewardFactory
 from trajbench.planners.ppo.training import (
     SeedRun,
     TrainedPolicy,
@@ -62,14 +67,14 @@ class TrainingJob:
         limits: the joint limits.
         config: reward, environment and PPO settings; ``config.ppo.seeds`` seeds are trained.
         seed: base seed (seeds seed, seed + 1, ...).
-        arm: segment lengths of the manipulability term (profile defaults when None).
+        arm: segment lengths of the manipulability term (the profile's defaults unless given).
     """
 
     keypoints: Keypoints
     limits: Limits
     config: PPOConfig
     seed: int
-    arm: ArmLengths | None = None
+    arm: ArmLengths = field(default_factory=ArmLengths.from_defaults)
 
     def __post_init__(self) -> None:
         if not isinstance(self.config, PPOConfig):
@@ -79,7 +84,6 @@ class TrainingJob:
         if not (isinstance(self.seed, int | np.integer) and self.seed >= 0):
             raise InputError(f"must be an integer >= 0, got {self.seed!r}", field="seed")
         object.__setattr__(self, "seed", int(self.seed))
-        object.__setattr__(self, "arm", self.arm or ArmLengths.from_defaults())
 
 
 @dataclass
@@ -100,12 +104,17 @@ class _Learner:
     done: bool = False
     seconds: float = 0.0
 
+    @property
+    def policy(self) -> StateDependentStdPolicy:
+        """The model's policy (``build_model`` makes it a :class:`StateDependentStdPolicy`)."""
+        return cast(StateDependentStdPolicy, self.model.policy)
+
     @classmethod
     def build(cls, problem: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> _Learner:
         model, schedule = build_model(problem, config, seed)  # seeds NumPy's global state
         shuffle_state = np.random.get_state()  # noqa: NPY002 - SB3 shuffles with it
         p = config.ppo
-        monitor = TrainingMonitor.for_settings(schedule, p, problem.action_space.shape[0])
+        monitor = TrainingMonitor.for_settings(schedule, p, ACTION_DIM)
         monitor.init_callback(model)
         total = p.episodes * p.n_steps
         model._setup_learn(total_timesteps=total)  # logger, counters (the env is never stepped)
@@ -164,7 +173,7 @@ def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> Non
     start = time.perf_counter()
     means, stds, values, log_stds, noise = [], [], [], [], []
     for learner in learners:
-        mean, log_std, value = learner.model.policy.grid_outputs(th.as_tensor(learner.obs))
+        mean, log_std, value = learner.policy.grid_outputs(th.as_tensor(learner.obs))
         means.append(mean)
         log_stds.append(log_std)
         stds.append(th.exp(log_std).numpy())
@@ -317,3 +326,38 @@ def train_jobs(
         TrainedPolicy(job.keypoints, job.limits, job.config, job.arm, runs[j])
         for j, job in enumerate(jobs)
     ]
+
+
+def train(
+    keypoints: Keypoints,
+    limits: Limits,
+    *,
+    config: PPOConfig,
+    seed: int,
+    out_dir: str | Path | None = None,
+    arm: ArmLengths | None = None,
+    reward: RewardFactory = Reward,
+) -> TrainedPolicy:
+    """Train PPO on one trial without planning (``trajbench train-ppo``).
+
+    The ``config.ppo.seeds`` seeds train side by side in one batched loop (``loop="batched"``)
+    or one after the other in stable-baselines3's own loop (``loop="stepwise"``); see
+    :func:`~trajbench.planners.ppo.batch_training.train_jobs` for several trials at once.
+
+    Args:
+        keypoints: the K x 4 keypoints [rad] and their times [s].
+        limits: the joint limits.
+        config: reward, environment and PPO settings (see :func:`make_config`).
+        seed: base seed; ``config.ppo.seeds`` seeds seed, seed + 1, ... are trained.
+        out_dir: when given, the trained policy is saved there (:meth:`TrainedPolicy.save`).
+        arm: segment lengths of the manipulability term (profile defaults when None).
+        reward: builds the trial's reward (eq. 7's :class:`Reward` by default).
+
+    Returns:
+        The trained policy; ``.trajectory(dt)`` plans, ``.save(path)`` stores it.
+    """
+    job = TrainingJob(keypoints, limits, config, int(seed), arm or ArmLengths.from_defaults())
+    trained = train_jobs([job], reward=reward)[0]
+    if out_dir is not None:
+        trained.save(out_dir)
+    return trained

@@ -14,10 +14,10 @@ import numpy as np
 
 from trajbench.errors import InputError
 from trajbench.planners.base import Planner, PlanOutput
-from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs
+from trajbench.planners.ppo.batch_training import TrainingJob, train, train_jobs
 from trajbench.planners.ppo.config import PPOConfig, RewardConfig, make_config
 from trajbench.planners.ppo.kinematics import ArmLengths
-from trajbench.planners.ppo.training import TrainedPolicy, train
+from trajbench.planners.ppo.training import TrainedPolicy
 from trajbench.types import Keypoints, Limits, PlanResult
 
 SEED_BOUND = 2**31 - 1

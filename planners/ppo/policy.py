@@ -23,13 +23,15 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
+from trajbench.errors import InputError
+
 DEFAULT_LOG_STD_BOUNDS = (-5.0, 1.0)
 
 _HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 
 
 def gaussian_log_prob(mean: th.Tensor, log_std: th.Tensor, actions: th.Tensor) -> th.Tensor:
-    """log N(a; μ, σ²) of a diagonal Gaussian, summed over the action's dimensions.
+    """Log N(a; μ, σ²) of a diagonal Gaussian, summed over the action's dimensions.
 
     Args:
         mean: μ, shape (batch, action_dim).
@@ -89,11 +91,14 @@ class StateDependentStdPolicy(ActorCriticPolicy):
         self.share_states = bool(share_states)
         super().__init__(*args, **kwargs)
         if not isinstance(self.action_dist, DiagGaussianDistribution):
-            raise TypeError("StateDependentStdPolicy needs a Box action space without gSDE")
+            raise InputError(
+                "StateDependentStdPolicy needs a Box action space without gSDE",
+                field="action_space",
+            )
 
     def _build(self, lr_schedule: Schedule) -> None:
         super()._build(lr_schedule)
-        action_dim = self.action_net.out_features
+        action_dim = int(self.action_space.shape[0])  # type: ignore[index]
         self.log_std_head = nn.Linear(self.mlp_extractor.latent_dim_pi, action_dim)
         nn.init.zeros_(self.log_std_head.weight)
         nn.init.zeros_(self.log_std_head.bias)
@@ -103,7 +108,7 @@ class StateDependentStdPolicy(ActorCriticPolicy):
         )
 
     def log_std_of(self, latent_pi: th.Tensor) -> th.Tensor:
-        """log σ(s) for the actor latents ``latent_pi``, shape (batch, action_dim)."""
+        """The log σ(s) of the actor latents ``latent_pi``, shape (batch, action_dim)."""
         lo, hi = self.log_std_bounds
         return th.clamp(self.log_std + self.log_std_head(latent_pi), lo, hi)
 
@@ -112,7 +117,7 @@ class StateDependentStdPolicy(ActorCriticPolicy):
         return self.action_dist.proba_distribution(mean_actions, self.log_std_of(latent_pi))
 
     def evaluate_actions(
-        self, obs: th.Tensor, actions: th.Tensor
+        self, obs: th.Tensor | dict[str, th.Tensor], actions: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """Values, log-likelihoods and entropies of ``actions`` at ``obs`` (as stable-baselines3).
 
@@ -123,7 +128,7 @@ class StateDependentStdPolicy(ActorCriticPolicy):
         Returns:
             (values (batch, 1), log π(a|s) (batch,), entropy (batch,)).
         """
-        if not self.share_states:
+        if not self.share_states or not isinstance(obs, th.Tensor):
             return super().evaluate_actions(obs, actions)
         distinct, inverse = distinct_states(obs)
         latent_pi, latent_vf = self.mlp_extractor(self.extract_features(distinct))

@@ -1,9 +1,9 @@
-"""Train PPO on one trial, turn the policy into a trajectory, save and load it.
+"""One seed in stable-baselines3's own loop; the trained policy as a trajectory, saved and loaded.
 
-:func:`train` trains ``config.ppo.seeds`` independent seeds (seed, seed + 1, ...) and keeps the
-one whose deterministic policy earns the highest return on a time-ordered pass over the training
-grid. Training runs with one torch thread and deterministic algorithms, so the same seed gives
-the same policy and the same trajectory.
+:class:`TrainedPolicy` holds ``config.ppo.seeds`` independent seeds (seed, seed + 1, ...) and
+plans with the one whose deterministic policy earns the highest return on a time-ordered pass
+over the training grid. Training runs with one torch thread and deterministic algorithms, so
+the same seed gives the same policy and the same trajectory.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 from torch import nn
 
+from trajbench.curves import uniform_grid
 from trajbench.errors import InputError
-from trajbench.planners.base import uniform_grid
 from trajbench.planners.ppo.batch_env import BatchedCorrectionEnv, table_actions
 from trajbench.planners.ppo.callbacks import EpisodeStepDecay, TrainingMonitor
 from trajbench.planners.ppo.config import PPOConfig
@@ -33,7 +33,7 @@ from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.policy import StateDependentStdPolicy
 from trajbench.planners.ppo.reference import NormalisedReference, apply_action
-from trajbench.planners.ppo.reward import Reward, RewardFactory
+from trajbench.planners.ppo.reward import ACTION_DIM, Reward, RewardFactory
 from trajbench.types import Keypoints, Limits, Trajectory
 
 MANIFEST = "trained.json"
@@ -238,7 +238,7 @@ def train_seed(
     with deterministic_torch():
         env = TrajectoryCorrectionEnv(keypoints, limits, config, arm, reward)
         model, schedule = build_model(env, config, seed)
-        monitor = TrainingMonitor.for_settings(schedule, p, env.action_space.shape[0])
+        monitor = TrainingMonitor.for_settings(schedule, p, ACTION_DIM)
         start = time.perf_counter()
         # Episodes may end early (V_max): the callback stops at the episode budget.
         model.learn(total_timesteps=p.episodes * env.episode_length + p.n_steps, callback=monitor)
@@ -386,43 +386,6 @@ class TrainedPolicy:
                 )
             )
         return cls(keypoints, limits, config, arm, runs)
-
-
-def train(
-    keypoints: Keypoints,
-    limits: Limits,
-    *,
-    config: PPOConfig,
-    seed: int,
-    out_dir: str | Path | None = None,
-    arm: ArmLengths | None = None,
-    reward: RewardFactory = Reward,
-) -> TrainedPolicy:
-    """Train PPO on one trial without planning (``trajbench train-ppo``).
-
-    The ``config.ppo.seeds`` seeds train side by side in one batched loop (``loop="batched"``)
-    or one after the other in stable-baselines3's own loop (``loop="stepwise"``); see
-    :func:`~trajbench.planners.ppo.batch_training.train_jobs` for several trials at once.
-
-    Args:
-        keypoints: the K x 4 keypoints [rad] and their times [s].
-        limits: the joint limits.
-        config: reward, environment and PPO settings (see :func:`make_config`).
-        seed: base seed; ``config.ppo.seeds`` seeds seed, seed + 1, ... are trained.
-        out_dir: when given, the trained policy is saved there (:meth:`TrainedPolicy.save`).
-        arm: segment lengths of the manipulability term (profile defaults when None).
-        reward: builds the trial's reward (eq. 7's :class:`Reward` by default).
-
-    Returns:
-        The trained policy; ``.trajectory(dt)`` plans, ``.save(path)`` stores it.
-    """
-    from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs  # uses this module
-
-    job = TrainingJob(keypoints, limits, config, int(seed), arm)
-    trained = train_jobs([job], reward=reward)[0]
-    if out_dir is not None:
-        trained.save(out_dir)
-    return trained
 
 
 def load(path: str | Path) -> TrainedPolicy:

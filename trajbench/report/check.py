@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from trajbench.errors import InputError
+from trajbench.inputs import check_table, read_json
+from trajbench.metrics.catalogue import LOWER, NONE, Tolerance, gate_tolerances
 from trajbench.report.data import (
     OK_STATUS,
     ReportData,
@@ -52,70 +54,11 @@ CONFIG_KEYS = (
 )
 """Config fields recorded in the baseline; a run that differs in them gets a warning."""
 
-LOWER, HIGHER, NONE = "lower", "higher", "none"
-
-
-@dataclass(frozen=True)
-class Tolerance:
-    """How far a metric's mean may move before it counts as a change.
-
-    Attributes:
-        rel: relative tolerance (of the baseline's magnitude).
-        abs: absolute tolerance, in the metric's SI unit.
-        better: ``lower`` or ``higher`` (the direction of an improvement), or ``none`` (any
-            change beyond tolerance is a regression).
-    """
-
-    rel: float
-    abs: float
-    better: str
-
-    def __post_init__(self) -> None:
-        if self.better not in (LOWER, HIGHER, NONE):
-            raise InputError(
-                f"better must be lower, higher or none, got {self.better!r}",
-                field="better",
-                value=self.better,
-            )
-        if not (self.rel >= 0 and self.abs >= 0):
-            raise InputError(
-                "tolerances must be >= 0", field="tolerance", value=(self.rel, self.abs)
-            )
-
-    def bound(self, old: float) -> float:
-        """The largest allowed |new - old|."""
-        return self.abs + self.rel * abs(old)
-
-
-TOLERANCES: dict[str, Tolerance] = {
-    # Table 2/3 SDs and peaks: lower is smoother (the paper's claims are reductions).
-    "std_q": Tolerance(0.02, 1e-4, LOWER),  # rad
-    "std_qd": Tolerance(0.05, 1e-4, LOWER),  # rad/s
-    "std_qdd": Tolerance(0.05, 1e-3, LOWER),  # rad/s^2
-    "std_jerk": Tolerance(0.05, 1e-2, LOWER),  # rad/s^3
-    "peak_qd": Tolerance(0.05, 1e-4, LOWER),
-    "peak_qdd": Tolerance(0.05, 1e-3, LOWER),
-    "peak_jerk": Tolerance(0.05, 1e-2, LOWER),
-    "jerk_cost": Tolerance(0.05, 1e-3, LOWER),  # rad^2/s^5
-    "jerk_cost_ratio": Tolerance(0.05, 0.01, LOWER),  # 1 is the optimum
-    "limit_violations": Tolerance(0.0, 0.5, LOWER),  # mean samples a run
-    # Tracking: larger error is worse.
-    "rmse_keypoints": Tolerance(0.10, 1e-4, LOWER),  # rad
-    "max_err_keypoints": Tolerance(0.10, 1e-4, LOWER),  # rad
-    "rmse_reference": Tolerance(0.05, 1e-4, LOWER),  # rad
-    "rmse_recorded": Tolerance(0.05, 1e-4, LOWER),  # rad
-    # Smoothness: closer to 0 (less negative) is smoother.
-    "sparc": Tolerance(0.02, 0.02, HIGHER),
-    "ldlj": Tolerance(0.02, 0.05, HIGHER),
-    # The plan's duration should not move at all (keypoint timing is the human's).
-    "duration": Tolerance(0.01, 0.02, NONE),  # s
-    # Wall time on a shared 2-core machine: generous, only gross slow-downs fail.
-    "plan_time": Tolerance(3.0, 1.0, LOWER),  # s
-}
-"""Tolerance of each metric (by name; ``SOURCE:NAME`` uses NAME's)."""
+TOLERANCES: dict[str, Tolerance] = gate_tolerances()
+"""Tolerance of each metric, from the catalogue (by name; ``SOURCE:NAME`` uses NAME's)."""
 
 DEFAULT_TOLERANCE = Tolerance(0.10, 1e-6, NONE)
-"""Tolerance of a metric not in :data:`TOLERANCES` (e.g. new executed-motion metrics)."""
+"""Tolerance of a metric a baseline file has no tolerance for."""
 
 
 def tolerance_for(metric: str, tolerances: dict[str, Tolerance]) -> Tolerance:
@@ -137,7 +80,8 @@ def aggregates(data: ReportData) -> dict[str, dict[str, Any]]:
     counts = status_counts(data.runs)
     stats = metric_stats(data.metrics[data.metrics["status"] == OK_STATUS])
     means: dict[str, dict[str, dict[str, float | None]]] = {}
-    for (label, source, metric, joint), value in stats["mean"].items():
+    for key, value in stats["mean"].items():
+        label, source, metric, joint = (str(k) for k in key)  # type: ignore[attr-defined]
         name = metric if source == "plan" else f"{source}:{metric}"
         means.setdefault(label, {}).setdefault(name, {})[joint] = _round(float(value))
     out: dict[str, dict[str, Any]] = {}
@@ -177,28 +121,41 @@ def make_baseline(data: ReportData) -> dict[str, Any]:
     }
 
 
+BASELINE_KEYS = {"format": "string", "about": "string", "source": "table", "tolerances": "table",
+                 "planners": "table"}  # fmt: skip
+"""Top-level keys of a baseline file."""
+
+BASELINE_PLANNER_KEYS = {"runs": "integer", "ok": "integer", "statuses": "table",
+                         "metrics": "table"}  # fmt: skip
+"""Keys of one planner's entry in a baseline file."""
+
+
 def read_baseline(path: str | Path) -> dict[str, Any]:
     """Read and validate a baseline file.
 
     Raises:
-        InputError: missing file, bad JSON or wrong format (names the file and field).
+        InputError: missing or binary file, bad JSON, wrong format, an unknown key or a value
+            of the wrong kind (names the file and field).
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise InputError(
             "baseline file not found; create it from a good run with --update", source=str(p)
         )
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON: {exc}", source=str(p)) from None
+    doc = read_json(p, "baseline file")
     if not isinstance(doc, dict) or doc.get("format") != BASELINE_FORMAT:
         got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise InputError(
             f"format must be {BASELINE_FORMAT!r}, got {got!r}", source=str(p), field="format"
         )
-    if not isinstance(doc.get("planners"), dict):
-        raise InputError("missing the 'planners' object", source=str(p), field="planners")
+    check_table(doc, BASELINE_KEYS, source=str(p), required=("planners",))
+    for label, entry in doc["planners"].items():
+        where = f"planners.{label}"
+        check_table(entry, BASELINE_PLANNER_KEYS, source=str(p), where=where,
+                    required=("runs", "ok", "metrics"))  # fmt: skip
+        for name, joints in entry["metrics"].items():
+            check_table(joints, dict.fromkeys(("1", "2", "3", "4", "all"), "number|null"),
+                        source=str(p), where=f"{where}.metrics.{name}")  # fmt: skip
     return doc
 
 
@@ -271,11 +228,29 @@ def compare_value(
     return Difference(planner, metric, joint, old, new, words, kind, "worse" if worse else "better")
 
 
+PLAN = "plan"
+
+
+def _source(metric: str) -> str:
+    """The source of an aggregate's metric name: ``SOURCE:NAME`` or ``plan``."""
+    return metric.split(":", 1)[0] if ":" in metric else PLAN
+
+
+def _sources(metrics: dict[str, Any]) -> set[str]:
+    """The executed sources among an aggregate's metric names."""
+    return {_source(m) for m in metrics} - {PLAN}
+
+
 def compare(
     baseline: dict[str, Any], current: dict[str, dict[str, Any]], tolerances: dict[str, Tolerance]
 ) -> list[Difference]:
-    """Every difference between a baseline's planners and this run's aggregates."""
+    """Every difference between a baseline's planners and this run's aggregates.
+
+    A source of executed motion (``mujoco``) the baseline has and this run lacks entirely is one
+    regression a planner, not one a metric.
+    """
     out: list[Difference] = []
+    present = {s for agg in current.values() for s in _sources(agg["metrics"])}
     for planner, old in baseline["planners"].items():
         new = current.get(planner)
         if new is None:
@@ -319,7 +294,15 @@ def compare(
                 )
         if new["ok"] == 0 and old.get("ok", 0) > 0:
             continue  # every metric is missing; the 'ok' line says why
+        for source in sorted(_sources(old.get("metrics", {})) - present):
+            out.append(
+                Difference(planner, f"{source}:*", "every joint", None, None, "-", REGRESSION,
+                           f"no {source} metrics in this run: the baseline's run executed its"
+                           f" plans (run with --validate {source.split('-')[0]})")
+            )  # fmt: skip
         for metric, joints in old.get("metrics", {}).items():
+            if _source(metric) not in present | {PLAN}:
+                continue  # one line for the whole source, above
             tol = tolerance_for(metric, tolerances)
             now = new["metrics"].get(metric)
             if now is None and any(_finite(v) for v in joints.values()):
@@ -359,7 +342,7 @@ def _num(v: float | None) -> str:
 
 
 def _change(d: Difference) -> str:
-    if not (_finite(d.old) and _finite(d.new)):
+    if d.old is None or d.new is None or not (_finite(d.old) and _finite(d.new)):
         return "-"
     if d.old == 0:
         return f"{d.new - d.old:+.3g}"
@@ -456,7 +439,7 @@ def check_results(
     """
     baseline = read_baseline(baseline_path)
     tolerances = baseline_tolerances(baseline, str(baseline_path))
-    with ResultsStore(db_path, must_exist=True) as store:
+    with ResultsStore(db_path, readonly=True) as store:
         data = load_report_data(store, experiment_id)
     diffs = compare(baseline, aggregates(data), tolerances)
     return CheckResult(diffs, _config_warnings(baseline, data), data.experiment_id)
@@ -466,7 +449,7 @@ def write_baseline(
     db_path: str | Path, baseline_path: str | Path, experiment_id: int | None = None
 ) -> dict[str, Any]:
     """Write (or rewrite) a baseline file from an experiment; returns the document."""
-    with ResultsStore(db_path, must_exist=True) as store:
+    with ResultsStore(db_path, readonly=True) as store:
         doc = make_baseline(load_report_data(store, experiment_id))
     p = Path(baseline_path)
     p.parent.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@ from typing import Any, TypeVar
 
 import click
 
-from trajbench.cli_support import experiment_option, handle_errors, results_path
+from trajbench.cli_support import experiment_option, handle_errors, units_option
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -19,7 +19,7 @@ EXIT_REGRESSION = 1
 
 def _results_arguments(fn: F) -> F:
     """The RESULTS argument and the --experiment option, shared by both commands."""
-    return click.argument("results", type=click.Path(dir_okay=True))(experiment_option(fn))  # type: ignore[return-value]
+    return click.argument("results", type=click.Path(dir_okay=True))(experiment_option(fn))
 
 
 @click.command(name="report")
@@ -29,17 +29,22 @@ def _results_arguments(fn: F) -> F:
     "out_dir",
     type=click.Path(file_okay=False),
     default=None,
-    help="Folder for report.html and report.md (default: the results folder).",
+    help="Folder for report.html, report.md and figures/ (default: the results folder).",
 )
+@units_option
 @handle_errors
-def report_command(results: str, out_dir: str | None, experiment: int | None) -> None:
-    """Write the HTML report and its markdown summary from a results database.
+def report_command(results: str, out_dir: str | None, experiment: int | None, units: str) -> None:
+    """Write the HTML report, its markdown summary and the figure files from a results database.
 
     RESULTS is a results folder or its results.sqlite.
     """
-    from trajbench.report.writer import MARKDOWN_NAME, write_report
+    from trajbench.metrics.catalogue import check_units
 
-    path = write_report(results_path(results), out_dir, experiment)
+    check_units(units)
+    from trajbench.report.writer import MARKDOWN_NAME, write_report
+    from trajbench.store import results_db
+
+    path = write_report(results_db(results), out_dir, experiment, units=units)
     click.echo(f"report: {path}")
     click.echo(f"summary: {path.parent / MARKDOWN_NAME}")
 
@@ -67,8 +72,9 @@ def check_command(results: str, baseline: str, update: bool, experiment: int | N
     planner or metric that is missing. Improvements are listed and pass.
     """
     from trajbench.report.check import check_results, write_baseline
+    from trajbench.store import results_db
 
-    db = results_path(results)
+    db = results_db(results)
     if update:
         if Path(baseline).is_file():
             click.echo(check_results(db, baseline, experiment).report())

@@ -217,7 +217,8 @@ def execution_result(
         wall: wall time of the execution [s].
         warnings: simulator warnings.
     """
-    from trajbench.metrics.kinematics import limit_violation_masks, standard_deviations
+    from trajbench.checks import limit_violation_masks
+    from trajbench.metrics.kinematics import standard_deviations
 
     error = executed.q - planned.q
     power = force * vel
@@ -226,6 +227,10 @@ def execution_result(
         "max_err": np.abs(error).max(axis=0),
     }
     metrics.update(standard_deviations(executed))
+    # the tracking error e = q_exec - q_plan as a motion of its own: its SDs and its derivatives'
+    metrics.update(
+        {f"err_{k}": v for k, v in standard_deviations(Trajectory(planned.dt, error)).items()}
+    )
     masks = limit_violation_masks(executed, model.rom)
     metrics.update(
         {

@@ -3,18 +3,17 @@
 A marker set names, for one laboratory marker model:
 
 - the lab's vertical and forward axes (``vertical = "+Z"``, ``forward = "+Y"``);
-- the technical **clusters** (rigid groups of >= 3 markers) of the scapula/acromion, humerus,
-  forearm and hand;
-- the anatomical **landmarks** ISB needs (greater tubercle GT or the glenohumeral centre GH, the
-  epicondyles EL and EM, the styloids RS and US), each with the marker that shows it and the
-  cluster that carries it when the dynamic trial lacks the marker (static-trial transfer);
-- the **thorax** definition (``isb`` from IJ, PX, C7, T8, or ``vertical_shoulder_line`` when
-  only a sternum marker and the shoulder clusters are on the trunk);
-- the glenohumeral centre estimate, the Euler/Cardan sequences and the output offsets.
+- the technical **clusters** (rigid groups of >= 3 markers): ``scapula`` (acromion), ``humerus``
+  and ``forearm`` are the segments of the joint angles; others (``hand``) may carry landmarks;
+- the anatomical **landmarks** of the static trial (greater tubercle GT or the glenohumeral
+  centre GH, the epicondyles EL and EM, the styloids RS and US), each with its marker and the
+  cluster that carries it into the dynamic trial;
+- the glenohumeral-centre estimate and the output offsets of the four joints.
 
-``{S}`` in a marker name stands for the arm's side letter (``R`` or ``L``), so one file serves
-both arms. The bundled files live in ``data/markersets/`` (``trajbench.resources``); the format
-is described in ``docs/markers.md``.
+The joint-angle convention itself is fixed (:mod:`trajbench.data.markers.angles`). ``{S}`` in a
+marker name stands for the arm's side letter (``R`` or ``L``), so one file serves both arms. The
+bundled files live in ``data/markersets/`` (``trajbench.resources``); the format is described
+in ``docs/markers.md``.
 """
 
 from __future__ import annotations
@@ -30,17 +29,31 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajbench.errors import InputError
-from trajbench.tomlfile import read_toml
-from trajbench.types import JOINT_NAMES, N_JOINTS
+from trajbench.inputs import check_table, read_toml
+from trajbench.types import JOINT_NAMES, N_JOINTS, checked_side
 
-REQUIRED_CLUSTERS = ("humerus", "forearm")
-"""Clusters every marker set defines (``scapula`` too when a landmark uses it)."""
+REQUIRED_CLUSTERS = ("scapula", "humerus", "forearm")
+"""Clusters every marker set defines: the parent of the shoulder and the two arm segments."""
 
 REQUIRED_LANDMARKS = ("EL", "EM", "RS", "US")
 """Landmarks every marker set defines, besides GT or GH for the shoulder centre."""
 
-THORAX_METHODS = ("isb", "vertical_shoulder_line")
-"""Thorax definitions :mod:`trajbench.data.markers.frames` builds."""
+TOP_LEVEL_KEYS = {
+    "name": "string",
+    "description": "string",
+    "side": "string",
+    "vertical": "string",
+    "forward": "string",
+    "fingertip": "string",
+    "clusters": "table",
+    "landmarks": "table",
+    "shoulder_centre": "table",
+    "angles": "table",
+}
+"""Keys of a marker-set file and their kinds."""
+
+ANGLES_KEYS = {"offset_deg": "table"}
+"""Keys of its ``[angles]`` table."""
 
 GH_METHODS = ("landmark", "landmark_offset")
 """Glenohumeral centre estimates: the landmark itself, or the landmark moved medially."""
@@ -89,14 +102,12 @@ class MarkerSet:
         forward: the lab axis the subject faces, shape (3,), perpendicular to ``vertical``.
         clusters: cluster name -> marker names (with ``{S}``).
         landmarks: landmark name -> :class:`Landmark` (marker names with ``{S}``).
-        thorax: the thorax definition table (``method`` and its markers).
         gh_method: ``"landmark"`` or ``"landmark_offset"``.
         gh_landmark: the landmark the glenohumeral centre comes from (``GH`` or ``GT``).
         gh_medial_offset: medial shift of that landmark [m] for ``landmark_offset``.
-        shoulder_sequence: intrinsic Cardan sequence of the humerus relative to the thorax.
-        elbow_sequence: intrinsic Cardan sequence of the forearm relative to the humerus.
-        offsets_deg: added to J1..J4 after the ISB decomposition [deg], shape (4,).
-        fingertip: marker used for the finger speed (alignment with published angles), or "".
+        offsets_deg: added to J1..J4 [deg], shape (4,).
+        fingertip: marker used for the finger speed (arm detection, trimming, alignment with
+            published angles), or "".
     """
 
     name: str
@@ -107,14 +118,23 @@ class MarkerSet:
     forward: NDArray
     clusters: Mapping[str, tuple[str, ...]]
     landmarks: Mapping[str, Landmark]
-    thorax: Mapping[str, Any]
     gh_method: str
     gh_landmark: str
     gh_medial_offset: float
-    shoulder_sequence: str
-    elbow_sequence: str
     offsets_deg: NDArray = field(default_factory=lambda: np.zeros(N_JOINTS))
     fingertip: str = ""
+
+    def __post_init__(self) -> None:
+        for name, shape in (("vertical", (3,)), ("forward", (3,)), ("offsets_deg", (N_JOINTS,))):
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.shape != shape:
+                raise InputError(
+                    f"{name} has shape {arr.shape}, expected {shape}",
+                    source=self.source,
+                    field=name,
+                )
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
 
     @staticmethod
     def resolve(name: str, side: str) -> str:
@@ -150,9 +170,9 @@ def _names(value: Any, *, source: str, field: str) -> tuple[str, ...]:
 
 
 def _parse(doc: Mapping[str, Any], source: str) -> MarkerSet:
+    check_table(doc, TOP_LEVEL_KEYS, source=source)
     side = str(doc.get("side", "R"))
-    if side not in ("R", "L"):
-        raise InputError(f"side must be 'R' or 'L', got {side!r}", source=source, field="side")
+    checked_side(side, source=source)
     vertical = _axis(str(doc.get("vertical", "+Z")), source=source, field="vertical")
     forward = _axis(str(doc.get("forward", "+Y")), source=source, field="forward")
     if abs(float(vertical @ forward)) > 0:
@@ -207,48 +227,14 @@ def _parse(doc: Mapping[str, Any], source: str) -> MarkerSet:
     for name in (*REQUIRED_LANDMARKS, gh_landmark):
         if name not in landmarks:
             raise InputError(
-                f"missing landmark {name!r}; the ISB frames need {[*REQUIRED_LANDMARKS, 'GH|GT']}",
+                f"missing landmark {name!r}; the elbow axis and the segment lengths need "
+                f"{[*REQUIRED_LANDMARKS, 'GH|GT']}",
                 source=source,
                 field="landmarks",
             )
-    thorax = dict(_table(doc, "thorax", source))
-    method = thorax.get("method")
-    if method not in THORAX_METHODS:
-        raise InputError(
-            f"unknown thorax method {method!r}; valid are {list(THORAX_METHODS)}",
-            source=source,
-            field="thorax.method",
-            value=method,
-        )
-    needed = ("IJ", "PX", "C7", "T8") if method == "isb" else ("origin", "right", "left")
-    for key in needed:
-        if key not in thorax:
-            raise InputError(
-                f"thorax method {method!r} needs keys {list(needed)}",
-                source=source,
-                field=f"thorax.{key}",
-            )
-    angles = _table(doc, "angles", source)
-    sequences = []
-    for key in ("shoulder_sequence", "elbow_sequence"):
-        seq = str(angles.get(key, ""))
-        if sorted(seq) != ["X", "Y", "Z"]:
-            raise InputError(
-                f"{seq!r} is not a Cardan sequence; write three distinct intrinsic axes, e.g. "
-                "'ZXY'",
-                source=source,
-                field=f"angles.{key}",
-                value=seq,
-            )
-        sequences.append(seq)
-    offsets_table = angles.get("offset_deg", {})
-    unknown = sorted(set(offsets_table) - set(JOINT_NAMES))
-    if unknown:
-        raise InputError(
-            f"unknown joints {unknown}; joints are {list(JOINT_NAMES)}",
-            source=source,
-            field="angles.offset_deg",
-        )
+    angles = check_table(doc.get("angles", {}), ANGLES_KEYS, source=source, where="angles")
+    offsets_table = check_table(angles.get("offset_deg", {}), dict.fromkeys(JOINT_NAMES, "number"),
+                                source=source, where="angles.offset_deg")  # fmt: skip
     offsets = np.array([float(offsets_table.get(j, 0.0)) for j in JOINT_NAMES])
     return MarkerSet(
         name=str(doc.get("name", Path(source).stem)),
@@ -259,12 +245,9 @@ def _parse(doc: Mapping[str, Any], source: str) -> MarkerSet:
         forward=forward,
         clusters=MappingProxyType(clusters),
         landmarks=MappingProxyType(landmarks),
-        thorax=MappingProxyType(thorax),
         gh_method=gh_method,
         gh_landmark=gh_landmark,
         gh_medial_offset=float(shoulder.get("medial_offset_mm", 0.0)) * 1e-3,
-        shoulder_sequence=sequences[0],
-        elbow_sequence=sequences[1],
         offsets_deg=offsets,
         fingertip=str(doc.get("fingertip", "")),
     )

@@ -7,8 +7,10 @@ Registered in ``trajbench.cli``. The key is read from ``--key-file`` or
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
 import sys
+import time
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -46,9 +48,43 @@ def _degrees(text: str | None, field: str) -> Any:
     return np.deg2rad(values)
 
 
+LINK_LOGGER = "trajbench.validate.link"
+"""The logger the link's modules log under (the server's events, the key file's warning)."""
+
+
+class _EchoHandler(logging.Handler):
+    """Log records as the ``robot`` commands print: events on stdout (``robot: HH:MM:SS.mmm
+    ...``, flushed at once), warnings on stderr as ``trajbench: warning: ...``; one line each."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            message = " ".join(record.getMessage().split())
+            if record.levelno >= logging.WARNING:
+                click.echo(f"trajbench: warning: {message}", err=True)
+            else:
+                stamp = time.strftime("%H:%M:%S", time.localtime(record.created))
+                click.echo(f"robot: {stamp}.{int(record.msecs):03d} {message}")
+                sys.stdout.flush()
+        except Exception:
+            self.handleError(record)
+
+
 @click.group(name="robot")
-def robot() -> None:
+@click.pass_context
+def robot(ctx: click.Context) -> None:
     """The robot link: a simulated robot, a fault-injecting proxy, keys."""
+    logger = logging.getLogger(LINK_LOGGER)
+    handler, level, propagate = _EchoHandler(), logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False  # its warnings are printed here, not again by the command's handler
+
+    def restore() -> None:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = propagate
+
+    ctx.call_on_close(restore)
 
 
 @robot.command()
@@ -68,7 +104,7 @@ def robot() -> None:
     show_default=True,
     help="Stream rate [Hz], 100-1000; clients must stream at it.",
 )
-@click.option("--key-file", type=click.Path(dir_okay=False), default=None, help=_KEY_HELP)
+@click.option("--key-file", default=None, metavar="FILE", help=_KEY_HELP)
 @click.option(
     "--lockstep",
     is_flag=True,
@@ -80,14 +116,16 @@ def robot() -> None:
     type=float,
     default=50.0,
     show_default=True,
-    help="Stop the arm when no valid setpoint came for this long.",
+    help="Watchdog W (at most 2000): the arm stops in the first period that begins more than W "
+    "after the period of the newest applied setpoint began.",
 )
 @click.option(
     "--buffer-ms",
     type=float,
     default=10.0,
     show_default=True,
-    help="Real time: jitter buffer; a setpoint arriving after its period began is late (dropped).",
+    help="Real time: jitter buffer (at most 500); a setpoint arriving after its period began "
+    "is late (dropped).",
 )
 @click.option(
     "--home",
@@ -107,18 +145,24 @@ def robot() -> None:
 def serve(sim: str, host: str, port: int, rate: float, key_file: str | None, lockstep: bool,
           watchdog_ms: float, buffer_ms: float, home: str | None, profile: str,
           patient: str | None, duration_s: float | None) -> None:  # fmt: skip
-    """Run a simulated robot behind the link until Ctrl-C (or SIGTERM)."""
-    from trajbench.robot import load_patient, load_profile
+    """Run a simulated robot behind the link until Ctrl-C (or SIGTERM).
+
+    Prints one line per session, refused HELLO, refusal burst and watchdog trip, and the
+    counters when it stops.
+    """
+    from trajbench.robot import load_profile, resolve_limits
     from trajbench.validate.link.keys import load_key
     from trajbench.validate.link.protocol import check_rate
     from trajbench.validate.link.server import LinkServer
+    from trajbench.validate.link.service import check_duration
     from trajbench.validate.link.sim import SimRobot
     from trajbench.validate.mujoco_model import ExoModel
 
+    duration_s = check_duration(duration_s)
     key = load_key(key_file)
     rate = check_rate(rate, "rate")
     prof = load_profile(profile)
-    limits = load_patient(patient).narrow(prof.limits) if patient else prof.limits
+    limits = resolve_limits(profile, patient)
     robot_sim = SimRobot(ExoModel(profile=prof, limits=limits), 1.0 / rate,
                          home=_degrees(home, "home"))  # fmt: skip
     server = LinkServer(robot_sim, key, host=host, port=port, lockstep=lockstep,
@@ -180,7 +224,9 @@ def proxy(listen: str, target: str, loss: float, delay_ms: float, jitter_ms: flo
     """Forward link datagrams with injected loss, delay, jitter, reordering, corruption, cut-off."""
     from trajbench.validate.link.protocol import parse_host_port
     from trajbench.validate.link.proxy import FaultProxy, Faults
+    from trajbench.validate.link.service import check_duration
 
+    duration_s = check_duration(duration_s)
     faults = Faults(loss=loss, delay_s=delay_ms / 1e3, jitter_s=jitter_ms / 1e3, reorder=reorder,
                     corrupt=corrupt, cutoff_after_s=cutoff_after_s, seed=seed)  # fmt: skip
     fp = FaultProxy(parse_host_port(listen, "listen", any_port=True),
@@ -196,7 +242,7 @@ def proxy(listen: str, target: str, loss: float, delay_ms: float, jitter_ms: flo
 
 
 @robot.command()
-@click.argument("key_file", type=click.Path(dir_okay=False))
+@click.argument("key_file")
 @handle_errors
 def keygen(key_file: str) -> None:
     """Write a new random key to KEY_FILE (mode 0600; never overwrites)."""
@@ -207,7 +253,7 @@ def keygen(key_file: str) -> None:
 
 @robot.command()
 @click.argument("address")
-@click.option("--key-file", type=click.Path(dir_okay=False), default=None, help=_KEY_HELP)
+@click.option("--key-file", default=None, metavar="FILE", help=_KEY_HELP)
 @click.option("--rate", type=float, default=100.0, show_default=True, help="Stream rate [Hz].")
 @click.option("--timeout-s", type=float, default=1.0, show_default=True)
 @handle_errors
@@ -223,7 +269,15 @@ def ping(address: str, key_file: str | None, rate: float, timeout_s: float) -> N
         ack = link.open(rate)
         link.send_stop()
     mode = "lock-step" if ack.flags & AckFlag.LOCKSTEP else "real time"
-    q = ", ".join(f"{v:.2f}" for v in np.rad2deg(ack.q))
+
+    def deg(values: Any, digits: int = 2) -> str:
+        return ", ".join(f"{v:.{digits}f}" for v in np.rad2deg(values))
+
+    ranges = ", ".join(f"{lo:g}..{hi:g}" for lo, hi in zip(np.rad2deg(ack.q_min).round(3),
+                                                          np.rad2deg(ack.q_max).round(3),
+                                                          strict=True))  # fmt: skip
     counters = ", ".join(f"{k} {v}" for k, v in zip(COUNTER_NAMES, ack.counters, strict=True))
     click.echo(f"robot at {address}: {ack.rate_hz:g} Hz, {mode}, watchdog "
-               f"{ack.watchdog_ns / 1e6:g} ms; q = [{q}] deg; {counters}")  # fmt: skip
+               f"{ack.watchdog_ns / 1e6:g} ms, buffer {ack.buffer_ns / 1e6:g} ms; "
+               f"q = [{deg(ack.q)}] deg; range [{ranges}] deg; V_max [{deg(ack.v_max, 1)}] deg/s; "
+               f"{counters}")  # fmt: skip

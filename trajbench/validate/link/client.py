@@ -33,13 +33,14 @@ from numpy.polynomial import polynomial as poly
 from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
+from trajbench.curves import quintic_coefficients
 from trajbench.errors import InputError, TrajbenchError
-from trajbench.planners.quintic import quintic_coefficients
 from trajbench.types import N_JOINTS, Trajectory
-from trajbench.validate.link.keys import MIN_KEY_BYTES
+from trajbench.validate.link.keys import check_key
 from trajbench.validate.link.protocol import (
     COUNTER_NAMES,
     SATURATED_SHIFT,
+    VERSION,
     Ack,
     AckStatus,
     Header,
@@ -54,21 +55,29 @@ from trajbench.validate.link.protocol import (
     check_rate,
     decode,
     encode,
+    foreign_ack,
     parse_address,
     period_ns,
     vector,
 )
+from trajbench.validate.link.service import resolve
 from trajbench.validate.mujoco_model import ExoModel
 from trajbench.validate.replay import ReplayResult, execution_result
 
 TIMEOUT_S = 1.0
 """Default: give up when the robot has not answered for this long [s]."""
 
+MAX_TIMEOUT_S = 600.0
+"""Longest timeout accepted [s]."""
+
 HELLO_RETRY_S = 0.1
 """Interval between HELLO retries while waiting for the ACK [s]."""
 
 STOP_RETRY_S = 0.1
 """Interval between STOP retries while waiting for its reply [s]."""
+
+RECEIVE_BUFFER = 1 << 20
+"""Socket receive buffer requested [bytes] (at 1 kHz a stall of 100 ms queues 200 states)."""
 
 SPIN_S = 0.0005
 """The client sleeps until this long before a deadline, then spins [s]."""
@@ -99,6 +108,15 @@ class LinkError(TrajbenchError):
     """The link failed: no answer, the session was refused, or too little feedback came back."""
 
 
+@dataclass(frozen=True)
+class _ForeignAck:
+    """An authentic ACK of another protocol version (what every version shares of it)."""
+
+    version: int
+    nonce: int
+    status: int
+
+
 class LinkClient:
     """One client end of the link: a connected UDP socket and a session.
 
@@ -108,17 +126,31 @@ class LinkClient:
         timeout_s: how long :meth:`open` waits for an ACK [s].
 
     Raises:
-        InputError: a bad address or a short key.
+        InputError: a bad or unresolvable address, a short or trivial key, a timeout that is not
+            a finite time in (0, :data:`MAX_TIMEOUT_S`].
     """
 
     def __init__(self, address: str, key: bytes, *, timeout_s: float = TIMEOUT_S) -> None:
-        if len(key) < MIN_KEY_BYTES:
-            raise InputError(f"the key needs at least {MIN_KEY_BYTES} bytes", field="key")
+        check_key(key)
+        if not (math.isfinite(timeout_s) and 0 < timeout_s <= MAX_TIMEOUT_S):
+            raise InputError(
+                f"the timeout must be a time in (0, {MAX_TIMEOUT_S:g}] s, got {timeout_s!r} s",
+                field="timeout-s",
+                value=timeout_s,
+            )
         self.address = address
         host, port = parse_address(address)
-        info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
-        self._sock = socket.socket(info[0], socket.SOCK_DGRAM)
-        self._sock.connect(info[4])
+        family, peer = resolve(host, port, "address")
+        self._sock = socket.socket(family, socket.SOCK_DGRAM)
+        try:
+            self._sock.connect(peer)
+        except OSError as exc:
+            self._sock.close()
+            raise InputError(
+                f"cannot send to {address}: {exc.strerror or exc}", field="address", value=address
+            ) from None
+        with contextlib.suppress(OSError):  # room for the states of a descheduled moment
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
         self._sock.setblocking(False)
         self._key = key
         self.timeout_s = timeout_s
@@ -148,19 +180,31 @@ class LinkClient:
         """HELLO until an ACK comes (a new nonce per try); the session is then open.
 
         Raises:
+            InputError: a rate outside 100-1000 Hz.
             LinkError: no ACK within ``timeout_s``, or the robot refused the session.
         """
+        rate_hz = check_rate(rate_hz)
         end = time.monotonic() + self.timeout_s
+        nonces: set[int] = set()
         while time.monotonic() < end:
             nonce = secrets.randbits(64) or 1  # unpredictable: not a seeded choice
+            nonces.add(nonce)
             header = Header(PacketType.HELLO, 0, 0, time.monotonic_ns())
             self.send_raw(encode(Hello(header, nonce, rate_hz), self._key))
             retry = min(end, time.monotonic() + HELLO_RETRY_S)
             while (left := retry - time.monotonic()) > 0:
                 for packet in self._read(left):
-                    if isinstance(packet, Ack) and packet.nonce in (nonce, 0):
+                    if isinstance(packet, Ack) and packet.nonce in nonces:
                         return self._opened(packet, rate_hz)
-        raise LinkError(f"no answer from the robot at {self.address} within {self.timeout_s} s")
+                    if isinstance(packet, _ForeignAck) and packet.nonce in nonces:
+                        raise LinkError(
+                            f"the robot at {self.address} speaks link protocol version "
+                            f"{packet.version}; this client speaks version {VERSION}"
+                        )
+        raise LinkError(
+            f"no answer from the robot at {self.address} within {self.timeout_s:g} s (a wrong key "
+            "looks the same as no robot: the robot drops what it cannot authenticate, silently)"
+        )
 
     def _opened(self, ack: Ack, rate_hz: float) -> Ack:
         if ack.status is AckStatus.BAD_RATE:
@@ -169,8 +213,16 @@ class LinkClient:
                 f"stream at its rate (rate_hz={ack.rate_hz:g}) or serve with --rate {rate_hz:g}"
             )
         if ack.status is not AckStatus.OK:
-            raise LinkError(f"the robot at {self.address} refused the session: {ack.status.name}")
-        self.ack, self.session = ack, ack.header.session
+            why = {
+                AckStatus.BUSY: "another client's session is alive",
+                AckStatus.BAD_JOINTS: "it has another number of joints",
+                AckStatus.BAD_VERSION: f"it speaks link protocol version {ack.header.version}",
+            }.get(ack.status, "")
+            raise LinkError(
+                f"the robot at {self.address} refused the session: {ack.status.name}"
+                + (f" ({why})" if why else "")
+            )
+        self.ack, self.session, self.seq = ack, ack.header.session, 0  # a session starts at 1
         self._guard = SequenceGuard()
         self._guard.fresh(ack.header.seq)
         return ack
@@ -197,7 +249,8 @@ class LinkClient:
 
     def _read(self, timeout_s: float) -> list:
         """Authentic packets that arrive within ``timeout_s`` (all that are queued after the
-        first), each a (receipt ns, packet) pair for states and the packet for ACKs."""
+        first, up to an ACK), each a (receipt ns, packet) pair for states and the packet for
+        ACKs."""
         out: list = []
         try:
             ready, _, _ = select.select([self._sock], [], [], max(0.0, timeout_s))
@@ -216,10 +269,15 @@ class LinkClient:
             try:
                 packet = decode(data, self._key)
             except ProtocolError:
-                self.invalid += 1
+                foreign = foreign_ack(data, self._key)
+                if foreign is not None:
+                    out.append(_ForeignAck(*foreign))
+                else:
+                    self.invalid += 1
                 continue
             if isinstance(packet, Ack):
                 out.append(packet)
+                return out  # the states behind it are of the session it opens: read them then
             elif isinstance(packet, State):
                 if packet.header.session != self.session or not self._guard.fresh(
                     packet.header.seq
@@ -581,15 +639,20 @@ def _send_all(
 
 
 def _stop(link: LinkClient, received: list) -> None:
-    """STOP until its reply comes (or the timeout passes), collecting states meanwhile."""
+    """STOP until its reply comes, then read states until the session's last one (STOPPED and
+    HOLDING: the arm at rest after every setpoint taken), or until the timeout passes."""
     end = time.monotonic() + link.timeout_s
+    replied = False
+    final = int(StateFlag.STOPPED | StateFlag.HOLDING)
     while time.monotonic() < end:
-        seq = link.send_stop()
+        if not replied:
+            seq = link.send_stop()
         retry = min(end, time.monotonic() + STOP_RETRY_S)
         while (left := retry - time.monotonic()) > 0:
             got = link.receive(left)
             received.extend(got)
-            if any(s.ack_seq == seq and s.flags & StateFlag.REPLY for _, s in got):
+            replied = replied or any(s.ack_seq == seq and s.flags & StateFlag.REPLY for _, s in got)
+            if replied and any(s.flags & final == final for _, s in got):
                 return
 
 
@@ -624,7 +687,7 @@ def _stats(
         sent=n_sent,
         acked=len(answers),
         lost=n_sent - len(answers),
-        lost_up=max(0, n_sent - session_rx),
+        lost_up=n_sent - session_rx,
         lost_down=max(0, states_sent - len(states)),
         states_sent=states_sent,
         slow_answers=int(np.sum(rtt > p_ns / 1e6)),
