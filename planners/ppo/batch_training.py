@@ -43,7 +43,7 @@ from trajbench.planners.ppo.policy import (
     gaussian_entropy,
     gaussian_log_prob,
 )
-from trajbench.planners.ppo.reward import ACTION_DIM, Reward, RewardFactory
+from trajbench.planners.ppo.reward import ACTION_DIM, RewardFactory
 from trajbench.planners.ppo.training import (
     SeedRun,
     TrainedPolicy,
@@ -114,7 +114,7 @@ class _Learner:
         model, schedule = build_model(problem, config, seed)  # seeds NumPy's global state
         shuffle_state = np.random.get_state()  # noqa: NPY002 - SB3 shuffles with it
         p = config.ppo
-        monitor = TrainingMonitor.for_settings(schedule, p, ACTION_DIM)
+        monitor = TrainingMonitor.for_settings(schedule, config, ACTION_DIM)
         monitor.init_callback(model)
         total = p.episodes * p.n_steps
         model._setup_learn(total_timesteps=total)  # logger, counters (the env is never stepped)
@@ -246,7 +246,9 @@ def _update(learner: _Learner, total_timesteps: int) -> None:
     learner.seconds += time.perf_counter() - begin
 
 
-def _train_lockstep(jobs: Sequence[TrainingJob], reward: RewardFactory) -> list[list[SeedRun]]:
+def _train_lockstep(
+    jobs: Sequence[TrainingJob], reward: RewardFactory | None
+) -> list[list[SeedRun]]:
     """Train every seed of ``jobs`` (same ``n_steps`` and budget) side by side.
 
     A seed trains on every rollout until ``config.ppo.episodes`` of its episodes have ended,
@@ -291,7 +293,7 @@ def _train_lockstep(jobs: Sequence[TrainingJob], reward: RewardFactory) -> list[
 
 
 def train_jobs(
-    jobs: Sequence[TrainingJob], *, reward: RewardFactory = Reward
+    jobs: Sequence[TrainingJob], *, reward: RewardFactory | None = None
 ) -> list[TrainedPolicy]:
     """Train several trials (each with its ``config.ppo.seeds`` seeds) in one process.
 
@@ -301,8 +303,9 @@ def train_jobs(
 
     Args:
         jobs: the trials.
-        reward: builds each trial's reward (:class:`~trajbench.planners.ppo.reward.Reward`, eq. 7,
-            by default); any :class:`~trajbench.planners.ppo.reward.BatchReward` serves.
+        reward: builds each trial's reward; None: the reward of each job's ``config.variant``
+            (:func:`~trajbench.planners.ppo.paper_reward.reward_for`); any
+            :class:`~trajbench.planners.ppo.reward.BatchReward` serves.
 
     Returns:
         One trained policy per job, in order.
@@ -336,7 +339,7 @@ def train(
     seed: int,
     out_dir: str | Path | None = None,
     arm: ArmLengths | None = None,
-    reward: RewardFactory = Reward,
+    reward: RewardFactory | None = None,
 ) -> TrainedPolicy:
     """Train PPO on one trial without planning (``trajbench train-ppo``).
 
@@ -351,7 +354,7 @@ def train(
         seed: base seed; ``config.ppo.seeds`` seeds seed, seed + 1, ... are trained.
         out_dir: when given, the trained policy is saved there (:meth:`TrainedPolicy.save`).
         arm: segment lengths of the manipulability term (profile defaults when None).
-        reward: builds the trial's reward (eq. 7's :class:`Reward` by default).
+        reward: builds the trial's reward; None: the reward of ``config.variant``.
 
     Returns:
         The trained policy; ``.trajectory(dt)`` plans, ``.save(path)`` stores it.

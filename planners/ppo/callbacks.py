@@ -3,9 +3,10 @@
 - :class:`EpisodeStepDecay`: the learning rate lr_0 · decay^⌊episodes / every⌋ (5 % every 200
   episodes), a schedule SB3 evaluates before each update; the callback counts the episodes.
 - :class:`TrainingMonitor`: records each episode's reward, advances the episode count, stops
-  training after the episode budget, and after every rollout adapts the entropy coefficient
-  toward the target entropy (eq. 5): α ← clip(α · exp(-κ (H - H_target)), α_min, α_max), with H
-  the mean entropy of the policy over the rollout's states.
+  training after the episode budget, and after every rollout adapts the entropy coefficient β
+  toward the target entropy (eq. 5), H the mean entropy of the policy over the rollout's states:
+  the printed sign rule β ← β · exp(-α sign(H - H_target)) (variant ``paper``), or the
+  reconstructed proportional rule β ← β · exp(-α (H - H_target)); either clipped to the bounds.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from trajbench.planners.ppo.config import PPOHyperparameters
+from trajbench.planners.ppo.config import PPOConfig
 
 
 class EpisodeStepDecay:
@@ -44,18 +45,28 @@ class EpisodeStepDecay:
 
 
 def adapted_entropy_coefficient(
-    coef: float, entropy: float, target: float, rate: float, bounds: tuple[float, float]
+    coef: float,
+    entropy: float,
+    target: float,
+    rate: float,
+    bounds: tuple[float, float],
+    sign_rule: bool = True,
 ) -> float:
-    """Eq. 5: α · exp(-κ (H - H_target)), clipped to ``bounds``.
+    """Eq. 5: β · exp(-α sign(H - H_target)) (``sign_rule``), else β · exp(-α (H - H_target)),
+    clipped to ``bounds``.
 
     Args:
-        coef: current α.
+        coef: current β.
         entropy: mean policy entropy H [nats].
         target: target entropy H_target [nats].
-        rate: κ.
-        bounds: (α_min, α_max).
+        rate: α of eq. 5.
+        bounds: (β_min, β_max).
+        sign_rule: the printed rule; False gives the reconstructed proportional one.
     """
-    return float(min(max(coef * math.exp(-rate * (entropy - target)), bounds[0]), bounds[1]))
+    gap = entropy - target
+    step = float(math.copysign(1.0, gap)) if gap else 0.0
+    exponent = -rate * (step if sign_rule else gap)
+    return float(min(max(coef * math.exp(exponent), bounds[0]), bounds[1]))
 
 
 class TrainingMonitor(BaseCallback):
@@ -65,8 +76,9 @@ class TrainingMonitor(BaseCallback):
         schedule: the learning-rate schedule whose episode count this callback advances.
         episodes: stop after this many episodes.
         target_entropy: H_target [nats] (for the whole action vector).
-        rate: κ of eq. 5.
-        bounds: (α_min, α_max).
+        rate: α of eq. 5.
+        bounds: (β_min, β_max).
+        sign_rule: eq. 5's printed sign rule (else the reconstructed proportional rule).
     """
 
     def __init__(
@@ -76,8 +88,10 @@ class TrainingMonitor(BaseCallback):
         target_entropy: float,
         rate: float,
         bounds: tuple[float, float],
+        sign_rule: bool = True,
     ) -> None:
         super().__init__(verbose=0)
+        self.sign_rule = sign_rule
         self.schedule = schedule
         self.episodes = episodes
         self.target_entropy = target_entropy
@@ -90,11 +104,13 @@ class TrainingMonitor(BaseCallback):
 
     @classmethod
     def for_settings(
-        cls, schedule: EpisodeStepDecay, ppo: PPOHyperparameters, action_dim: int
+        cls, schedule: EpisodeStepDecay, config: PPOConfig, action_dim: int
     ) -> TrainingMonitor:
-        """The monitor of ``ppo``'s budget and eq. 5 settings for an action of ``action_dim``."""
+        """The monitor of ``config``'s budget and eq. 5 rule for an action of ``action_dim``."""
+        ppo = config.ppo
         return cls(schedule, ppo.episodes, ppo.target_entropy_per_dim * action_dim,
-                   ppo.ent_adapt_rate, ppo.ent_coef_bounds)  # fmt: skip
+                   ppo.ent_adapt_rate, ppo.ent_coef_bounds,
+                   sign_rule=config.variant == "paper")  # fmt: skip
 
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
@@ -118,7 +134,12 @@ class TrainingMonitor(BaseCallback):
         """Eq. 5 after a rollout whose states have mean policy entropy ``entropy`` [nats]."""
         model: Any = self.model  # an on-policy algorithm (PPO): ent_coef
         coef = adapted_entropy_coefficient(
-            float(model.ent_coef), entropy, self.target_entropy, self.rate, self.bounds
+            float(model.ent_coef),
+            entropy,
+            self.target_entropy,
+            self.rate,
+            self.bounds,
+            self.sign_rule,
         )
         model.ent_coef = coef
         self.entropy_history.append(entropy)

@@ -2,8 +2,10 @@
 (eqs. 12-13, Algorithm 1), PPO (Table 1), the ``quick`` and ``paper`` profiles and the Table 4
 reward ablation.
 
-The paper's equations are not available (``docs/paper_notes.md``); each field says which
-equation it belongs to, and ``docs/ppo.md`` gives the exact reconstructed formula.
+Two variants of the method (:data:`VARIANTS`): ``"paper"`` (the default) follows the printed
+equations (:class:`PaperRewardConfig`, eq. 5's sign rule, eq. 14's rest ends), and
+``"reconstructed"`` is the earlier reconstruction made before the equations were available
+(:class:`RewardConfig`, a proportional eq. 5). ``docs/ppo.md`` gives every formula.
 """
 
 from __future__ import annotations
@@ -22,6 +24,14 @@ SAMPLING_MODES = ("random", "ordered")
 LOOPS = ("batched", "stepwise")
 """Training loops: a whole rollout evaluated as one batch, or stable-baselines3's own loop that
 steps the environment one interaction at a time (``docs/ppo.md`` §6)."""
+
+VARIANTS = ("paper", "reconstructed")
+"""The printed method (eqs. 5-16 as printed) and the earlier reconstruction."""
+
+ANGLE_CLIPS = ("normalised", "radians", "range")
+"""Readings of Algorithm 1 line 16's ±π/2 clip: on normalised angles (never binds inside the
+range of motion), on angles in radians (cuts the elbow beyond 90°), or none; the range-of-motion
+clip follows in every case."""
 
 ALGORITHM1_BATCH = 128
 """Interactions per episode and per PPO update in Algorithm 1 (Table 1's batch size)."""
@@ -96,6 +106,76 @@ class RewardConfig:
 
 
 @dataclass(frozen=True)
+class PaperRewardConfig:
+    """Constants of the printed reward, eq. 7 = eqs. 8-11 plus eq. 16's arrival bonus.
+
+    The paper prints the forms but not the constants; ``docs/ppo.md`` §3 gives each value's
+    reason and the sensitivity of the results to it.
+
+    Attributes:
+        w_track: w_1 of eq. 7, weight of R_track (0 switches it off).
+        w_smooth: w_2, weight of R_smooth.
+        w_velocity: w_3, weight of R_velocity; 0 also switches off the episode end on V_max.
+        w_key: w_4, weight of R_key.
+        alpha1: α₁ of eq. 8 [1/rad]: R_track = α₁ (1 - mean |q - q_ref|).
+        alpha2: α₂ of eq. 9, the largest R_smooth.
+        lam: λ of eq. 9 [s⁴/rad²]: R_smooth = α₂ exp(-λ mean(q̈² + η |q⃛|)).
+        eta: η of eq. 9 [rad/s], weight of |jerk| against acceleration².
+        alpha3: α₃ of eq. 10, R_velocity below V_safe.
+        beta: β of eq. 10 [s/rad], slope of R_velocity between V_safe and V_max.
+        v_safe_scale: V_safe as a multiple of the mean of the limits' per-joint V_safe.
+        v_max_scale: V_max as a multiple of the mean of the limits' per-joint V_max.
+        velocity_penalty: the finite stand-in for eq. 10's -∞ (positive, subtracted).
+        gamma1: γ₁ of eq. 11, the Gaussian zone's peak.
+        k1: k₁ of eq. 11 [1/rad²], the Gaussian zone's width.
+        gamma2: γ₂ of eq. 11, the transition zone's reward.
+        gamma3: γ₃ of eq. 11 [1/rad²], the quadratic penalty's weight.
+        delta1: δ₁ of eq. 11 [rad], the Gaussian zone's edge (the keypoint goal).
+        delta2: δ₂ of eq. 11 [rad], the transition zone's edge.
+        arrival_bonus: B(s) of eq. 16 at the final keypoint; 0 switches it off.
+        arrival_tol: largest joint error [rad] at the final keypoint for B(s).
+    """
+
+    w_track: float = 1.0
+    w_smooth: float = 1.0
+    w_velocity: float = 1.0
+    w_key: float = 1.0
+    alpha1: float = 10.0
+    alpha2: float = 1.0
+    lam: float = 0.1
+    eta: float = 0.1
+    alpha3: float = 1.0
+    beta: float = 1.0
+    v_safe_scale: float = 1.0
+    v_max_scale: float = 1.0
+    velocity_penalty: float = 50.0
+    gamma1: float = 1.0
+    k1: float = 2000.0
+    gamma2: float = 0.5
+    gamma3: float = 100.0
+    delta1: float = 0.01
+    delta2: float = 0.05
+    arrival_bonus: float = 2.0
+    arrival_tol: float = 0.005
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not value >= 0:
+                raise InputError(f"must be >= 0, got {value!r}", field=f"paper_reward.{f.name}")
+        for name in ("delta1", "arrival_tol", "v_max_scale"):
+            if getattr(self, name) <= 0:
+                raise InputError(
+                    f"must be > 0, got {getattr(self, name)!r}", field=f"paper_reward.{name}"
+                )
+        if not self.delta2 > self.delta1:
+            raise InputError(
+                f"delta2 {self.delta2} must exceed delta1 {self.delta1}",
+                field="paper_reward.delta2",
+            )
+
+
+@dataclass(frozen=True)
 class EnvConfig:
     """The Markov decision process (eqs. 12-13, Algorithm 1).
 
@@ -110,6 +190,12 @@ class EnvConfig:
         episode_length: interactions of a ``"random"`` episode before it is truncated; None
             means the training-grid size M. A time-ordered episode is always one pass over the
             grid, so ``"ordered"`` does not use it.
+        angle_amp: Amp_angle of Algorithm 1 line 15 [rad per action unit]: Δθ = clip(a ·
+            angle_amp, ±joint_step_max); None means ``joint_step_max``.
+        angle_clip: the reading of line 16's ±π/2 clip (:data:`ANGLE_CLIPS`).
+        rest_ends: eq. 14: the reference is the quintic spline with zero velocity and
+            acceleration at both ends, and the correction fades in over the first keypoint
+            interval and out over the last, so that the corrected trajectory keeps them.
     """
 
     sampling: str = "random"
@@ -118,8 +204,24 @@ class EnvConfig:
     time_step_max: float = 0.01
     joint_step_max: float = JOINT_STEP_MAX
     episode_length: int | None = None
+    angle_amp: float | None = None
+    angle_clip: str = "normalised"
+    rest_ends: bool = True
+
+    @property
+    def amp_angle(self) -> float:
+        """Amp_angle [rad per action unit] (``angle_amp``, else ``joint_step_max``)."""
+        return self.joint_step_max if self.angle_amp is None else float(self.angle_amp)
 
     def __post_init__(self) -> None:
+        if self.angle_clip not in ANGLE_CLIPS:
+            raise InputError(
+                f"unknown angle_clip {self.angle_clip!r}; valid: {ANGLE_CLIPS}",
+                field="env.angle_clip",
+                value=self.angle_clip,
+            )
+        if self.angle_amp is not None and not self.angle_amp > 0:
+            raise InputError(f"must be None or > 0, got {self.angle_amp!r}", field="env.angle_amp")
         if self.sampling not in SAMPLING_MODES:
             raise InputError(
                 f"unknown sampling {self.sampling!r}; valid: {SAMPLING_MODES}", field="env.sampling"
@@ -158,10 +260,11 @@ class PPOHyperparameters:
         gamma: discount γ.
         gae_lambda: GAE λ.
         clip_range: PPO clip ε.
-        ent_coef: initial entropy coefficient α (eq. 5 then adapts it).
+        ent_coef: initial entropy coefficient β (eq. 5 then adapts it; eq. 15's weight).
         target_entropy_per_dim: target policy entropy per action dimension [nats] (eq. 5).
-        ent_adapt_rate: κ of eq. 5: α ← α·exp(-κ (H - H_target)) after every rollout.
-        ent_coef_bounds: (min, max) of α.
+        ent_adapt_rate: α of eq. 5. The paper variant: β ← β·exp(-α sign(H - H_target)); the
+            reconstructed one: β ← β·exp(-α (H - H_target)); after every rollout.
+        ent_coef_bounds: (min, max) of β.
         log_std_init: the trainable base of log σ (eq. 6), in normalised action units.
         log_std_bounds: (min, max) clamp of the state-dependent log σ.
         batch_size: minibatch size.
@@ -238,6 +341,18 @@ class PPOConfig:
     ppo: PPOHyperparameters = field(default_factory=PPOHyperparameters)
     profile: str = "custom"
     ablation: str = "full"
+    variant: str = "paper"
+    paper_reward: PaperRewardConfig = field(default_factory=PaperRewardConfig)
+
+    def __post_init__(self) -> None:
+        check_variant(self.variant)
+
+    @property
+    def keypoint_tolerance(self) -> float:
+        """The keypoint accuracy the reward aims for [rad]: δ₁ (paper) or ε₁ (reconstructed)."""
+        if self.variant == "paper":
+            return self.paper_reward.delta1
+        return self.reward.key_hit_tol
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable copy (tuples become lists)."""
@@ -247,19 +362,56 @@ class PPOConfig:
     def from_dict(cls, data: dict[str, Any]) -> PPOConfig:
         """The inverse of :meth:`to_dict`.
 
+        A dictionary without ``variant`` was written before the variants existed: it is the
+        reconstructed method, with its environment settings.
+
         Raises:
-            InputError: on an unknown key.
+            InputError: on an unknown key or variant.
         """
         try:
+            variant = str(data.get("variant", "reconstructed"))
+            env = {**VARIANT_ENV.get(variant, {}), **data.get("env", {})}
             return cls(
                 reward=RewardConfig(**data.get("reward", {})),
-                env=EnvConfig(**data.get("env", {})),
+                env=EnvConfig(**env),
                 ppo=PPOHyperparameters(**data.get("ppo", {})),
                 profile=str(data.get("profile", "custom")),
                 ablation=str(data.get("ablation", "full")),
+                variant=variant,
+                paper_reward=PaperRewardConfig(**data.get("paper_reward", {})),
             )
         except TypeError as exc:
             raise InputError(f"bad PPO config: {exc}", field="config") from None
+
+
+def check_variant(variant: object) -> str:
+    """``variant`` if it is one of :data:`VARIANTS`.
+
+    Raises:
+        InputError: naming the field ``variant`` and the value otherwise.
+    """
+    if variant not in VARIANTS:
+        raise InputError(
+            f"unknown PPO variant {variant!r}; valid: {VARIANTS}", field="variant", value=variant
+        )
+    return str(variant)
+
+
+VARIANT_ENV: dict[str, dict[str, Any]] = {
+    "paper": {"angle_clip": "normalised", "rest_ends": True},
+    "reconstructed": {"angle_clip": "range", "rest_ends": False},
+}
+"""The environment settings each variant implies (line 16's clip, eq. 14's rest ends)."""
+
+
+def with_variant(config: PPOConfig, variant: str) -> PPOConfig:
+    """``config`` switched to ``variant``, with the environment settings that variant implies.
+
+    Raises:
+        InputError: on an unknown variant.
+    """
+    check_variant(variant)
+    return replace(config, variant=variant, env=replace(config.env, **VARIANT_ENV[variant]))
 
 
 _FULL = RewardConfig()
@@ -274,6 +426,17 @@ ABLATIONS: dict[str, RewardConfig] = {
 }
 """Table 4's reward ablation. "tracking" keeps R_track and the keypoint term R_key (eqs. 8, 11);
 each row adds terms; "full" adds manipulability, acceleration energy and B(s) (eq. 16)."""
+
+_PAPER = PaperRewardConfig()
+
+PAPER_ABLATIONS: dict[str, PaperRewardConfig] = {
+    "tracking": replace(_PAPER, w_smooth=0.0, w_velocity=0.0, arrival_bonus=0.0),
+    "tracking+smooth+jerk": replace(_PAPER, w_velocity=0.0, arrival_bonus=0.0),
+    "tracking+smooth+jerk+velocity": replace(_PAPER, arrival_bonus=0.0),
+    "full": _PAPER,
+}
+"""The same ablation of the printed reward: R_track and R_key, then R_smooth (whose exponent
+holds the acceleration and jerk), then R_velocity, then B(s)."""
 
 _STEPWISE = PPOHyperparameters(loop="stepwise")
 
@@ -322,7 +485,12 @@ with the batched loop; :data:`STEPWISE_PROFILES` holds the same names for the st
 
 
 def make_config(
-    profile: str = "quick", ablation: str = "full", *, loop: str = "batched", **env_overrides: Any
+    profile: str = "quick",
+    ablation: str = "full",
+    *,
+    loop: str = "batched",
+    variant: str = "paper",
+    **env_overrides: Any,
 ) -> PPOConfig:
     """The config of a profile with a Table 4 ablation's reward.
 
@@ -330,11 +498,14 @@ def make_config(
         profile: a key of :data:`PROFILES`.
         ablation: a key of :data:`ABLATIONS`.
         loop: ``"batched"`` (:data:`PROFILES`) or ``"stepwise"`` (:data:`STEPWISE_PROFILES`).
-        **env_overrides: fields of :class:`EnvConfig` to change (e.g. ``sampling="ordered"``).
+        variant: ``"paper"`` (the printed equations) or ``"reconstructed"`` (:data:`VARIANTS`).
+        **env_overrides: fields of :class:`EnvConfig` to change (e.g. ``sampling="ordered"``),
+            applied after the variant's own environment settings.
 
     Raises:
-        InputError: on an unknown profile, ablation, loop or field.
+        InputError: on an unknown profile, ablation, loop, variant or field.
     """
+    check_variant(variant)
     if loop not in LOOPS:
         raise InputError(f"unknown loop {loop!r}; valid: {LOOPS}", field="loop")
     if profile not in PROFILES:
@@ -347,7 +518,8 @@ def make_config(
         )
     base = (PROFILES if loop == "batched" else STEPWISE_PROFILES)[profile]
     try:
-        env = replace(base.env, **env_overrides)
+        env = replace(base.env, **{**VARIANT_ENV[variant], **env_overrides})
     except TypeError as exc:
         raise InputError(f"bad environment option: {exc}", field="env") from None
-    return replace(base, reward=ABLATIONS[ablation], env=env, ablation=ablation)
+    return replace(base, reward=ABLATIONS[ablation], env=env, ablation=ablation, variant=variant,
+                   paper_reward=PAPER_ABLATIONS[ablation])  # fmt: skip

@@ -30,13 +30,14 @@ from numpy.typing import NDArray
 
 from trajbench.planners.ppo.config import PPOConfig
 from trajbench.planners.ppo.kinematics import ArmLengths
+from trajbench.planners.ppo.paper_reward import reward_for
 from trajbench.planners.ppo.reference import (
     GHOSTS,
     VELOCITY_OBS_BOUND,
     NormalisedReference,
     apply_action,
 )
-from trajbench.planners.ppo.reward import ACTION_DIM, Interactions, Reward, RewardFactory
+from trajbench.planners.ppo.reward import ACTION_DIM, Interactions, RewardFactory
 from trajbench.types import N_JOINTS, Keypoints, Limits
 
 
@@ -48,8 +49,8 @@ class TrajectoryCorrectionEnv(gym.Env):
         limits: the joint limits.
         config: reward and environment settings (``config.ppo`` is not used here).
         arm: segment lengths of the manipulability term (the profile defaults when None).
-        reward: builds the reward from (``config.reward``, reference, arm); :class:`Reward` (eq. 7)
-            by default.
+        reward: builds the reward from (``config.reward``, reference, arm); None: the reward of
+            ``config.variant`` (:func:`~trajbench.planners.ppo.paper_reward.reward_for`).
     """
 
     metadata = {"render_modes": []}  # noqa: RUF012 - Gymnasium's class attribute
@@ -60,15 +61,17 @@ class TrajectoryCorrectionEnv(gym.Env):
         limits: Limits,
         config: PPOConfig,
         arm: ArmLengths | None = None,
-        reward: RewardFactory = Reward,
+        reward: RewardFactory | None = None,
     ) -> None:
         super().__init__()
         self.config = config
         self.arm = arm or ArmLengths.from_defaults()
-        self.reference = NormalisedReference(keypoints, limits, config.env.substeps)
+        self.reference = NormalisedReference(
+            keypoints, limits, config.env.substeps, config.env.rest_ends
+        )
         self.stencils = self.reference.stencils(config.env.sampling)
-        self.reward_factory = reward
-        self.reward = reward(config.reward, self.reference, self.arm)
+        self.reward_factory = reward or reward_for(config)
+        self.reward = self.reward_factory(config.reward, self.reference, self.arm)
         self.ordered = config.env.sampling == "ordered"
         include_velocity = config.env.include_velocity
         low = [0.0] * (1 + N_JOINTS) + [-VELOCITY_OBS_BOUND] * (N_JOINTS if include_velocity else 0)

@@ -8,14 +8,21 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import fields, replace
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
 from trajbench.errors import InputError
 from trajbench.planners.base import Planner, PlanOutput
 from trajbench.planners.ppo.batch_training import TrainingJob, train, train_jobs
-from trajbench.planners.ppo.config import PPOConfig, RewardConfig, make_config
+from trajbench.planners.ppo.config import (
+    PaperRewardConfig,
+    PPOConfig,
+    RewardConfig,
+    check_variant,
+    make_config,
+    with_variant,
+)
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.training import TrainedPolicy
 from trajbench.types import Keypoints, Limits, PlanResult
@@ -27,6 +34,22 @@ SEED_BOUND = 2**31 - 1
 def _folder_name(source: str) -> str:
     """A file-system-safe folder name for a trial id such as ``ADL001/DL1``."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", source).strip("_") or "trial"
+
+
+_Settings = TypeVar("_Settings", RewardConfig, PaperRewardConfig)
+
+
+def _changed(settings: _Settings, changes: Mapping[str, float], name: str) -> _Settings:
+    """``settings`` with ``changes`` applied, each a field of its class.
+
+    Raises:
+        InputError: naming ``name`` and the unknown fields.
+    """
+    valid = [f.name for f in fields(settings)]
+    unknown = sorted(set(changes) - set(valid))
+    if unknown:
+        raise InputError(f"unknown {name} fields {unknown}; valid: {valid}", field=name)
+    return replace(settings, **changes)
 
 
 class PPOPlanner(Planner):
@@ -41,9 +64,13 @@ class PPOPlanner(Planner):
         ablation: a Table 4 reward (``"tracking"``, ``"tracking+smooth+jerk"``,
             ``"tracking+smooth+jerk+velocity"``, ``"full"``).
         sampling: ``"random"`` (Algorithm 1 line 8) or ``"ordered"``; None keeps the profile's.
-        reward: reward weights and thresholds to change (fields of :class:`RewardConfig`, e.g.
-            ``{"w_jerk": 2.0}``), applied on top of the ablation's; what ``trajbench sweep``
-            varies.
+        reward: reconstructed-reward weights and thresholds to change (fields of
+            :class:`RewardConfig`, e.g. ``{"w_jerk": 2.0}``), applied on top of the ablation's;
+            what ``trajbench sweep`` varies.
+        paper_reward: constants of the printed reward to change (fields of
+            :class:`PaperRewardConfig`, e.g. ``{"lam": 0.2}``).
+        variant: ``"paper"`` (the printed equations, the default) or ``"reconstructed"``; with
+            ``config``, switches that config to the variant.
         config: a complete config instead of profile/ablation/sampling.
         save_dir: when given, each trial's trained policy is saved in a sub-folder named after
             the trial.
@@ -64,25 +91,28 @@ class PPOPlanner(Planner):
         ablation: str = "full",
         sampling: str | None = None,
         reward: Mapping[str, float] | None = None,
+        paper_reward: Mapping[str, float] | None = None,
+        variant: str | None = None,
         config: PPOConfig | None = None,
         save_dir: str | Path | None = None,
         arm: ArmLengths | None = None,
     ) -> None:
         super().__init__(dt=dt)
+        if variant is not None:
+            check_variant(variant)
         if config is None:
             overrides = {"sampling": sampling} if sampling is not None else {}
-            config = make_config(profile, ablation, **overrides)
+            config = make_config(profile, ablation, variant=variant or "paper", **overrides)
         elif not isinstance(config, PPOConfig):
             raise InputError(f"expected a PPOConfig, got {type(config).__name__}", field="config")
+        elif variant is not None:
+            config = with_variant(config, variant)
         if reward:
-            unknown = sorted(set(reward) - {f.name for f in fields(RewardConfig)})
-            if unknown:
-                raise InputError(
-                    f"unknown reward fields {unknown}; valid: "
-                    f"{[f.name for f in fields(RewardConfig)]}",
-                    field="reward",
-                )
-            config = replace(config, reward=replace(config.reward, **reward))
+            config = replace(config, reward=_changed(config.reward, reward, "reward"))
+        if paper_reward:
+            config = replace(
+                config, paper_reward=_changed(config.paper_reward, paper_reward, "paper_reward")
+            )
         self.config = config
         self.save_dir = Path(save_dir) if save_dir is not None else None
         self.arm = arm or ArmLengths.from_defaults()
@@ -90,7 +120,7 @@ class PPOPlanner(Planner):
     @property
     def keypoint_tolerance(self) -> float:
         """Stage-1 threshold of the keypoint reward (eq. 11) [rad]: what the reward aims for."""
-        return self.config.reward.key_hit_tol
+        return self.config.keypoint_tolerance
 
     def params(self) -> dict[str, Any]:
         """Stored parameters: dt and the whole config."""

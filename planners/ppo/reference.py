@@ -4,7 +4,8 @@ Normalisation (``docs/ppo.md`` §2): time is t / T, T the keypoints' duration, s
 an angle is (θ - q_min) / (q_max - q_min) per joint, the robot's (or patient's) range of motion
 mapped to [0, 1]; a velocity is θ̇ / v_max per joint.
 
-The reference is :func:`trajbench.curves.reference_spline` through the keypoints. The
+The reference is :func:`trajbench.curves.reference_spline` through the keypoints, or, with
+eq. 14's rest ends, :func:`rest_spline` (zero velocity and acceleration at both ends). The
 training grid subdivides every keypoint interval into ``substeps`` equal parts, so each keypoint
 is a grid point; three rest samples beyond each end (the robot stands still at the first and
 last keypoint, eq. 14) let every grid point take full derivative stencils.
@@ -18,6 +19,7 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import BSpline, make_interp_spline
 
 from trajbench.curves import reference_spline
 from trajbench.planners.ppo.config import EnvConfig
@@ -34,6 +36,9 @@ STENCIL_NODES: dict[str, tuple[NDArray, NDArray, NDArray]] = {
     "ordered": (np.arange(-1, 1), np.arange(-2, 1), np.arange(-3, 1)),
 }
 """Per sampling mode, the offsets of the velocity, acceleration and jerk stencils."""
+
+LINE16_BOUND = np.pi / 2
+"""Algorithm 1 line 16 clips the corrected angle to ± this bound (in the units of its reading)."""
 
 VELOCITY_OBS_BOUND = 1.0
 """Normalised velocities θ̇ / v_max in the state are clipped to ± this bound."""
@@ -89,6 +94,26 @@ class Stencils:
         return w @ node_values
 
 
+def rest_spline(keypoints: Keypoints) -> BSpline:
+    """The quintic spline through the keypoints with q̇ = q̈ = 0 at both ends (eq. 14).
+
+    Args:
+        keypoints: the K x 4 keypoints [rad] and their times [s].
+
+    Returns:
+        q(t) [rad] for t in [0, T] [s]; ``spline(t, nu)`` gives the nu-th derivative.
+    """
+    zero = np.zeros(N_JOINTS)
+    ends = [(1, zero), (2, zero)]
+    return make_interp_spline(keypoints.t, keypoints.q, k=5, bc_type=(ends, ends), axis=0)
+
+
+def smoothstep5(x: NDArray) -> NDArray:
+    """10x³ - 15x⁴ + 6x⁵ on x clipped to [0, 1]: 0 to 1 with zero slope and curvature at both."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
+
+
 class NormalisedReference:
     """The reference trajectory Q_ref of one trial, normalised, on its training grid.
 
@@ -96,14 +121,19 @@ class NormalisedReference:
         keypoints: the K x 4 keypoints [rad] and their times [s].
         limits: the joint limits (range of motion for the normalisation, V_max for velocities).
         substeps: training-grid intervals between consecutive keypoints.
+        rest_ends: eq. 14: Q_ref is :func:`rest_spline` (else the clamped cubic), and
+            :meth:`correction_weight` fades corrections in and out over the end intervals.
     """
 
-    def __init__(self, keypoints: Keypoints, limits: Limits, substeps: int) -> None:
+    def __init__(
+        self, keypoints: Keypoints, limits: Limits, substeps: int, rest_ends: bool = False
+    ) -> None:
         self.keypoints = keypoints
         self.limits = limits
         self.substeps = int(substeps)
+        self.rest_ends = bool(rest_ends)
         self.duration = keypoints.duration
-        self.spline = reference_spline(keypoints)
+        self.spline = rest_spline(keypoints) if rest_ends else reference_spline(keypoints)
         self.span = limits.q_max - limits.q_min
         tau_k = keypoints.t / self.duration
         parts = [np.linspace(a, b, self.substeps + 1)[:-1] for a, b in itertools.pairwise(tau_k)]
@@ -122,6 +152,20 @@ class NormalisedReference:
     def angles(self, tau: NDArray) -> NDArray:
         """Q_ref [rad] at normalised times ``tau`` (clipped to [0, 1]), shape (N, 4)."""
         return self.spline(np.clip(tau, 0.0, 1.0) * self.duration)
+
+    def correction_weight(self, tau: NDArray) -> NDArray:
+        """How much of a correction is kept at normalised times ``tau``, shape (N,).
+
+        1 everywhere without rest ends. With them, w = S(τ / τ_2) · S((1 - τ) / (1 - τ_{K-1}))
+        (S = :func:`smoothstep5`, τ_2 and τ_{K-1} the second and second-last keypoint times): w,
+        w' and w'' vanish at both ends, so Q_ref + w · correction keeps eq. 14, and w = 1 at
+        every keypoint but the first and last (which are Q_ref's own).
+        """
+        tau = np.asarray(tau, dtype=float)
+        if not self.rest_ends:
+            return np.ones(tau.shape)
+        tau_k = self.keypoints.t / self.duration
+        return smoothstep5(tau / tau_k[1]) * smoothstep5((1.0 - tau) / (1.0 - tau_k[-2]))
 
     def velocities(self, tau: NDArray) -> NDArray:
         """Q_ref's velocity [rad/s] at normalised times ``tau``, shape (N, 4)."""
@@ -184,9 +228,12 @@ def apply_action(
 ) -> tuple[NDArray, NDArray]:
     """Algorithm 1, lines 8-17: the corrected time and angles for actions a = [Δτ, Δθ1..Δθ4].
 
-    The action is in normalised units [-1, 1] (clipped): Δτ = a_0 · time_step_max and
-    Δθ_j = a_j · joint_step_max (so |Δθ_j| <= 0.087 rad); the corrected time τ' = τ + Δτ is
-    clipped to [0, 1], and the angles θ = Q_ref(τ') + Δθ to the range of motion.
+    The action is in normalised units [-1, 1] (clipped): Δτ = a_0 · time_step_max (Amp_time)
+    and Δθ_j = clip(a_j · Amp_angle, ±joint_step_max) (line 15, ±0.087 rad); the corrected time
+    τ' = τ + Δτ is clipped to [0, 1] (line 11). The angles θ = Q_ref(τ') + Δθ go through line
+    16's ±π/2 clip under ``env.angle_clip`` (:func:`line16_clip`) and then the range of motion.
+    With rest ends (eq. 14) the correction θ - Q_ref(τ) is first weighted by
+    :meth:`NormalisedReference.correction_weight` at τ.
 
     Args:
         reference: the trial's reference.
@@ -199,8 +246,25 @@ def apply_action(
     """
     a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
     tau_new = np.clip(np.asarray(tau, dtype=float) + a[:, 0] * env.time_step_max, 0.0, 1.0)
-    dq = np.clip(
-        a[:, 1 : 1 + N_JOINTS] * env.joint_step_max, -env.joint_step_max, env.joint_step_max
-    )
-    q = np.clip(reference.angles(tau_new) + dq, reference.limits.q_min, reference.limits.q_max)
-    return tau_new, q
+    dq = np.clip(a[:, 1 : 1 + N_JOINTS] * env.amp_angle, -env.joint_step_max, env.joint_step_max)
+    q = reference.angles(tau_new) + dq
+    if reference.rest_ends:
+        base = reference.angles(tau)
+        q = base + reference.correction_weight(tau)[:, None] * (q - base)
+    q = line16_clip(reference, q, env.angle_clip)
+    return tau_new, np.clip(q, reference.limits.q_min, reference.limits.q_max)
+
+
+def line16_clip(reference: NormalisedReference, q: NDArray, reading: str) -> NDArray:
+    """Algorithm 1 line 16: the angles [rad], shape (..., 4), clipped to ±π/2 under ``reading``.
+
+    ``"normalised"``: the normalised angle (``reference.normalise``) is clipped to ±π/2, which
+    never binds within the range of motion (it maps to [0, 1]); ``"radians"``: the angle itself
+    is clipped to ±π/2 rad (the same as ±90° in degrees); ``"range"``: no clip.
+    """
+    if reading == "radians":
+        return np.clip(q, -LINE16_BOUND, LINE16_BOUND)
+    if reading == "normalised":
+        unit = np.clip(reference.normalise(q), -LINE16_BOUND, LINE16_BOUND)
+        return reference.limits.q_min + unit * reference.span
+    return q

@@ -227,8 +227,27 @@ RewardFactory = Callable[[RewardConfig, NormalisedReference, ArmLengths], BatchR
 """Builds a trial's reward from its settings, reference (keypoints, limits, grid) and arm."""
 
 
+class KeypointTable:
+    """Which training-grid points are keypoints, and the keypoint pose at each of them.
+
+    Args:
+        reference: the trial's reference (its keypoints and their grid points).
+    """
+
+    def __init__(self, reference: NormalisedReference) -> None:
+        size = reference.size
+        self.is_keypoint = np.zeros(size, dtype=bool)
+        """True at a keypoint's grid point, shape (M,)."""
+        self.is_keypoint[reference.keypoint_index] = True
+        self.q = np.zeros((size, N_JOINTS))
+        """The keypoint pose [rad] at a keypoint's grid point (0 elsewhere), shape (M, 4)."""
+        self.q[reference.keypoint_index] = reference.keypoints.q
+        self.final = int(reference.keypoint_index[-1])
+        """Grid index of the final keypoint."""
+
+
 class Reward:
-    """The weighted sum of eq. 7 (with eq. 16's terms) for one trial, on batches.
+    """The reconstructed reward: the weighted sum of eq. 7 (with eq. 16's terms), on batches.
 
     Args:
         config: weights and thresholds.
@@ -254,12 +273,7 @@ class Reward:
             "energy": config.w_energy,
             "bonus": 1.0 if config.arrival_bonus > 0 else 0.0,
         }
-        size = reference.size
-        self._is_keypoint = np.zeros(size, dtype=bool)
-        self._is_keypoint[reference.keypoint_index] = True
-        self._keypoint_q = np.zeros((size, N_JOINTS))
-        self._keypoint_q[reference.keypoint_index] = reference.keypoints.q
-        self._final = int(reference.keypoint_index[-1])
+        self.keys = KeypointTable(reference)
 
     def __call__(self, batch: Interactions) -> RewardBatch:
         """The reward of every interaction (see :class:`BatchReward`)."""
@@ -268,8 +282,8 @@ class Reward:
         q = batch.q
         barrier, exceeded = velocity_barrier(batch.velocity, lim.v_safe, lim.v_max,
                                              c.velocity_penalty)  # fmt: skip
-        err = q - self._keypoint_q[i]
-        on_key = self._is_keypoint[i]
+        err = q - self.keys.q[i]
+        on_key = self.keys.is_keypoint[i]
         key = keypoint_reward(err, c.key_hit_tol, c.key_near_tol, c.key_hit, c.key_miss)
         bonus = arrival_bonus(err, c.arrival_tol, c.arrival_bonus)
         zeros = np.zeros(i.shape)
@@ -283,7 +297,7 @@ class Reward:
             "velocity": barrier,
             "manip": manipulability(q, self.arm) if c.w_manip else zeros,
             "energy": energy_reward(batch.acceleration, lim.a_max),
-            "bonus": np.where(i == self._final, bonus, 0.0),
+            "bonus": np.where(i == self.keys.final, bonus, 0.0),
         }
         total = zeros.copy()
         for name in TERMS:

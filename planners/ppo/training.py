@@ -33,7 +33,7 @@ from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.policy import StateDependentStdPolicy
 from trajbench.planners.ppo.reference import NormalisedReference, apply_action
-from trajbench.planners.ppo.reward import ACTION_DIM, Reward, RewardFactory
+from trajbench.planners.ppo.reward import ACTION_DIM, RewardFactory
 from trajbench.types import Keypoints, Limits, Trajectory
 
 MANIFEST = "trained.json"
@@ -221,7 +221,7 @@ def train_seed(
     config: PPOConfig,
     seed: int,
     arm: ArmLengths,
-    reward: RewardFactory = Reward,
+    reward: RewardFactory | None = None,
 ) -> SeedRun:
     """Train one seed with stable-baselines3's own loop (``loop="stepwise"``) for
     ``config.ppo.episodes`` episodes (one torch thread, deterministic).
@@ -232,13 +232,13 @@ def train_seed(
         config: reward, environment and PPO settings.
         seed: the integer seed.
         arm: segment lengths of the manipulability term.
-        reward: builds the trial's reward.
+        reward: builds the trial's reward; None: the reward of ``config.variant``.
     """
     p = config.ppo
     with deterministic_torch():
         env = TrajectoryCorrectionEnv(keypoints, limits, config, arm, reward)
         model, schedule = build_model(env, config, seed)
-        monitor = TrainingMonitor.for_settings(schedule, p, ACTION_DIM)
+        monitor = TrainingMonitor.for_settings(schedule, config, ACTION_DIM)
         start = time.perf_counter()
         # Episodes may end early (V_max): the callback stops at the episode budget.
         model.learn(total_timesteps=p.episodes * env.episode_length + p.n_steps, callback=monitor)
@@ -282,7 +282,9 @@ class TrainedPolicy:
         self.config = config
         self.arm = arm
         self.runs = runs
-        self.reference = NormalisedReference(keypoints, limits, config.env.substeps)
+        self.reference = NormalisedReference(
+            keypoints, limits, config.env.substeps, config.env.rest_ends
+        )
         self.selected = int(np.argmax([r.eval_return for r in runs]))
 
     @property
@@ -311,6 +313,7 @@ class TrainedPolicy:
             "final_ent_coef": {str(r.seed): (r.ent_coef or [float("nan")])[-1] for r in self.runs},
             "profile": self.config.profile,
             "ablation": self.config.ablation,
+            "variant": self.config.variant,
             "sampling": self.config.env.sampling,
             "loop": self.config.ppo.loop,
         }

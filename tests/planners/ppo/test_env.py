@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 
 from tests.planners.ppo.cases import DURATION, K, synthetic_keypoints
 from trajbench.curves import reference_spline
-from trajbench.planners.ppo.config import JOINT_STEP_MAX, EnvConfig, PPOConfig
+from trajbench.planners.ppo.config import JOINT_STEP_MAX, EnvConfig, PPOConfig, with_variant
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.reference import NormalisedReference, apply_action
 from trajbench.types import Keypoints
@@ -25,8 +25,9 @@ def keypoints() -> Keypoints:
     return synthetic_keypoints()
 
 
-def _config(sampling: str, include_velocity: bool = False) -> PPOConfig:
-    return PPOConfig(env=EnvConfig(sampling=sampling, include_velocity=include_velocity))
+def _config(sampling: str, include_velocity: bool = False, variant: str = "paper") -> PPOConfig:
+    env = EnvConfig(sampling=sampling, include_velocity=include_velocity)
+    return with_variant(PPOConfig(env=env), variant)
 
 
 @pytest.mark.parametrize("sampling", ["random", "ordered"])
@@ -104,7 +105,8 @@ def test_random_episode_truncates_after_m_steps(keypoints, profile_limits) -> No
 
 
 def test_reward_derivatives_see_the_corrections(keypoints, profile_limits) -> None:
-    env = TrajectoryCorrectionEnv(keypoints, profile_limits, _config("ordered"))
+    config = _config("ordered", variant="reconstructed")  # its own jerk term
+    env = TrajectoryCorrectionEnv(keypoints, profile_limits, config)
     env.reset(seed=0)
     zero = [env.step(np.zeros(5, dtype=np.float32))[4]["terms"]["jerk"] for _ in range(6)]
     env.reset(seed=0)

@@ -57,13 +57,16 @@ def test_learning_rate_decays_5_percent_every_200_episodes() -> None:
     assert schedule(0.3) == pytest.approx(3e-4 * 0.95**3, rel=1e-12)
 
 
-def test_entropy_coefficient_eq5() -> None:
+def test_entropy_coefficient_eq5_reconstructed_proportional_rule() -> None:
     bounds = (1e-4, 0.1)
-    assert adapted_entropy_coefficient(0.01, -4.0, -5.0, 0.5, bounds) == pytest.approx(
+    assert adapted_entropy_coefficient(0.01, -4.0, -5.0, 0.5, bounds, False) == pytest.approx(
         0.01 * math.exp(-0.5)
     )
-    assert adapted_entropy_coefficient(0.01, -6.0, -5.0, 0.5, bounds) > 0.01
-    assert adapted_entropy_coefficient(0.01, 100.0, -5.0, 0.5, bounds) == bounds[0]
+    assert adapted_entropy_coefficient(0.01, -3.0, -5.0, 0.5, bounds, False) == pytest.approx(
+        0.01 * math.exp(-1.0)
+    )
+    assert adapted_entropy_coefficient(0.01, -6.0, -5.0, 0.5, bounds, False) > 0.01
+    assert adapted_entropy_coefficient(0.01, 100.0, -5.0, 0.5, bounds, False) == bounds[0]
 
 
 def test_policy_log_std_is_base_plus_state_head_eq6(keypoints, profile_limits) -> None:
