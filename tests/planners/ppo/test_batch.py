@@ -26,7 +26,7 @@ from trajbench.planners.ppo.batch_training import (
     advantages,
     train_jobs,
 )
-from trajbench.planners.ppo.config import ALGORITHM1_BATCH, EnvConfig, PPOConfig
+from trajbench.planners.ppo.config import ALGORITHM1_BATCH, EnvConfig, PPOConfig, with_variant
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.policy import distinct_states
 from trajbench.planners.ppo.reward import Interactions, RewardBatch
@@ -69,14 +69,18 @@ def _one_at_a_time(env: TrajectoryCorrectionEnv, seed: int, actions: np.ndarray)
     return out
 
 
+@pytest.mark.parametrize("variant", ["paper", "reconstructed"])
 @pytest.mark.parametrize("sampling", ["random", "ordered"])
 @pytest.mark.parametrize("v_scale", [1.0, 0.12], ids=["limits", "slow-v_max"])
-def test_batched_env_gives_the_one_at_a_time_rewards(profile_limits, sampling, v_scale) -> None:
+def test_batched_env_gives_the_one_at_a_time_rewards(
+    profile_limits, sampling, v_scale, variant
+) -> None:
     limits = replace(
         profile_limits, v_max=profile_limits.v_max * v_scale, v_safe=profile_limits.v_safe * v_scale
     )
     length = 23 if sampling == "random" else None
-    config = PPOConfig(env=EnvConfig(sampling=sampling, substeps=2, episode_length=length))
+    env = EnvConfig(sampling=sampling, substeps=2, episode_length=length)
+    config = with_variant(PPOConfig(env=env), variant)
     trials = [synthetic_keypoints(), _other_keypoints()]
     problems = [TrajectoryCorrectionEnv(kp, limits, config) for kp in trials]
     copies = [(problems[0], 3), (problems[0], 4), (problems[1], 3)]  # two seeds share a trial
