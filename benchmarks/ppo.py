@@ -22,12 +22,22 @@ baseline), ``spline`` (the reference PPO corrects) and ``casadi-minjerk`` (the m
 optimum): per-joint jerk SD change against quintic (the paper claims a fall of at least 70 %),
 keypoint RMSE (goal <= 0.01 rad), and the jerk-cost ratio to the casadi optimum (goal <= 1.5).
 
+``variants`` trains the printed method (``variant="paper"``) and the reconstruction on the same
+trials and seeds and prints, per variant, the plan's jerk, angle and velocity SD per joint, its
+keypoint RMSE and return. ``sensitivity`` varies one constant of the printed method at a time
+(×0.5, ×2) on the ``quick`` profile and prints the same figures. ``clip`` prints the angle and
+velocity SD per joint of the planned trajectory under each reading of Algorithm 1 line 16's
+±π/2 clip.
+
 Usage::
 
     taskset -c 1 python benchmarks/ppo.py targets --trials 5 --epochs 2,3,10 --reference-seed 1
     python benchmarks/ppo.py full-run
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
+    taskset -c 1 python benchmarks/ppo.py variants --profile quick --trials 6
+    taskset -c 1 python benchmarks/ppo.py sensitivity --trials 3
+    taskset -c 1 python benchmarks/ppo.py clip --trials 3
 """
 
 from __future__ import annotations
@@ -515,6 +525,134 @@ def full_run(args: argparse.Namespace) -> None:
     print(f"at end: {load_note()}; other processes: {other_processes()}")
 
 
+SENSITIVITY: dict[str, tuple[str, str]] = {
+    "alpha1": ("paper_reward", "α₁ eq. 8"),
+    "alpha2": ("paper_reward", "α₂ eq. 9"),
+    "lam": ("paper_reward", "λ eq. 9"),
+    "eta": ("paper_reward", "η eq. 9"),
+    "alpha3": ("paper_reward", "α₃ eq. 10"),
+    "beta": ("paper_reward", "β eq. 10"),
+    "v_safe_scale": ("paper_reward", "V_safe eq. 10"),
+    "v_max_scale": ("paper_reward", "V_max eq. 10"),
+    "gamma1": ("paper_reward", "γ₁ eq. 11"),
+    "gamma2": ("paper_reward", "γ₂ eq. 11"),
+    "gamma3": ("paper_reward", "γ₃ eq. 11"),
+    "k1": ("paper_reward", "k₁ eq. 11"),
+    "delta1": ("paper_reward", "δ₁ eq. 11"),
+    "delta2": ("paper_reward", "δ₂ eq. 11"),
+    "time_step_max": ("env", "Amp_time Alg. 1"),
+    "angle_amp": ("env", "Amp_angle Alg. 1"),
+    "target_entropy_per_dim": ("ppo", "H_target eq. 5"),
+    "ent_adapt_rate": ("ppo", "α eq. 5"),
+}
+"""The printed method's unstated constants: the part of the config each lives in, its label."""
+
+
+def scaled(config: PPOConfig, name: str, factor: float) -> PPOConfig:
+    """``config`` with the constant ``name`` (a key of :data:`SENSITIVITY`) times ``factor``."""
+    part = SENSITIVITY[name][0]
+    settings = getattr(config, part)
+    value = config.env.amp_angle if name == "angle_amp" else getattr(settings, name)
+    if name == "delta2":  # keep δ₂ > δ₁
+        value = max(value, config.paper_reward.delta1 / factor * 1.0001)
+    return replace(config, **{part: replace(settings, **{name: value * factor})})
+
+
+def plan_figures(trained: Any, keypoints: Keypoints, dt: float) -> dict[str, Any]:
+    """The plan's SDs per joint (jerk, angle, velocity), keypoint RMSE [rad] and return."""
+    traj = trained.trajectory(dt)
+    sd = standard_deviations(traj)
+    return {"jerk_sd": sd["std_jerk"].tolist(), "q_sd": sd["std_q"].tolist(),
+            "qd_sd": sd["std_qd"].tolist(), "kp_rmse": keypoint_rmse(traj, keypoints)[1],
+            "return": trained.best.eval_return}  # fmt: skip
+
+
+def mean_figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The mean over trials of every figure of :func:`plan_figures`."""
+    return {key: np.mean([r[key] for r in rows], axis=0).tolist() for key in rows[0]}
+
+
+def print_figures(label: str, m: dict[str, Any]) -> None:
+    """One line: jerk SD, angle SD, velocity SD per joint, keypoint RMSE [mrad], return."""
+    sds = f"{fmt(m['jerk_sd'], '.2f')} | {fmt(m['q_sd'], '.4f')} | {fmt(m['qd_sd'], '.4f')}"
+    print(f"| {label} | {sds} | {1000 * m['kp_rmse']:.2f} | {m['return']:.2f} |")
+
+
+FIGURES_HEADER = (
+    "| setting | jerk SD J1..J4 [rad/s³] | angle SD J1..J4 [rad] | velocity SD J1..J4 [rad/s] "
+    "| kp RMSE [mrad] | return |\n|---|---|---|---|---|---|"
+)
+
+
+def train_trials(
+    trials: list[Keypoints], limits: Limits, config: PPOConfig, args: argparse.Namespace
+) -> list[dict[str, Any]]:
+    """Train ``config`` on every trial (seeds from ``task_rng``, as ``trajbench run``)."""
+    rows = []
+    for kp in trials:
+        seed = int(task_rng(args.seed, kp.source, PLANNER).integers(SEED_BOUND))
+        rows.append(plan_figures(train(kp, limits, config=config, seed=seed), kp, args.dt))
+    return rows
+
+
+def variants(args: argparse.Namespace) -> None:
+    """The printed method against the reconstruction, same trials and seeds (``variants``)."""
+    limits = load_profile().limits
+    trials = pick_trials(args.dataset, args.trials, limits)
+    print(f"{args.profile}, {len(trials)} trials: {', '.join(k.source for k in trials)}; "
+          f"{load_note()}; other processes: {other_processes()}")  # fmt: skip
+    print(FIGURES_HEADER)
+    per: dict[str, list[dict[str, Any]]] = {}
+    for variant in ("paper", "reconstructed"):
+        start = time.perf_counter()
+        per[variant] = train_trials(
+            trials, limits, make_config(args.profile, variant=variant), args
+        )
+        print_figures(
+            f"{variant} ({time.perf_counter() - start:.0f} s)", mean_figures(per[variant])
+        )
+    if args.per_trial:
+        for k, kp in enumerate(trials):
+            for variant, rows in per.items():
+                print_figures(f"{kp.source} {variant}", rows[k])
+    print(f"at end: {load_note()}")
+
+
+def sensitivity(args: argparse.Namespace) -> None:
+    """One constant of the printed method at a time, ×0.5 and ×2, ``quick`` (``sensitivity``)."""
+    limits = load_profile().limits
+    trials = pick_trials(args.dataset, args.trials, limits)
+    base = make_config("quick")
+    print(f"quick, {len(trials)} trials: {', '.join(k.source for k in trials)}; means over them; "
+          f"{load_note()}; other processes: {other_processes()}")  # fmt: skip
+    print(FIGURES_HEADER)
+    print_figures("defaults", mean_figures(train_trials(trials, limits, base, args)))
+    names = args.only.split(",") if args.only else list(SENSITIVITY)
+    for name in names:
+        for factor in (0.5, 2.0):
+            rows = train_trials(trials, limits, scaled(base, name, factor), args)
+            print_figures(f"{SENSITIVITY[name][1]} ×{factor:g}", mean_figures(rows))
+    print(f"at end: {load_note()}")
+
+
+def clip_readings(args: argparse.Namespace) -> None:
+    """Angle and velocity SD per joint under each reading of line 16's clip (``clip``)."""
+    limits = load_profile().limits
+    trials = pick_trials(args.dataset, args.trials, limits)
+    print(f"{args.profile}, {load_note()}")
+    print("| trial | reading | angle SD J1..J4 [rad] | velocity SD J1..J4 [rad/s] | "
+          "J3 max [rad] | kp RMSE [mrad] |\n|---|---|---|---|---|---|")  # fmt: skip
+    for kp in trials:
+        seed = int(task_rng(args.seed, kp.source, PLANNER).integers(SEED_BOUND))
+        for reading in ("normalised", "radians"):
+            config = make_config(args.profile, angle_clip=reading)
+            traj = train(kp, limits, config=config, seed=seed).trajectory(args.dt)
+            sd = standard_deviations(traj)
+            print(f"| {kp.source} | {reading} | {fmt(sd['std_q'].tolist(), '.4f')} | "
+                  f"{fmt(sd['std_qd'].tolist(), '.4f')} | {traj.q[:, 2].max():.3f} | "
+                  f"{1000 * keypoint_rmse(traj, kp)[1]:.1f} |")  # fmt: skip
+
+
 def main() -> None:
     """Parse the command line and run one benchmark."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -550,6 +688,17 @@ def main() -> None:
     f.add_argument("--workers", type=int, default=2)
     f.add_argument("--out", default=None, help="results folder (a temporary one by default)")
 
+    v = sub.add_parser("variants", parents=[common], help="printed method vs reconstruction")
+    v.add_argument("--profile", choices=["quick", "paper"], default="quick")
+    v.add_argument("--trials", type=int, default=6)
+    v.add_argument("--per-trial", action="store_true", help="also print every trial")
+    sn = sub.add_parser("sensitivity", parents=[common], help="each printed constant ×0.5, ×2")
+    sn.add_argument("--trials", type=int, default=3)
+    sn.add_argument("--only", default="", help="comma-separated constants (default: all)")
+    c = sub.add_parser("clip", parents=[common], help="line 16's clip under each reading")
+    c.add_argument("--profile", choices=["quick", "paper"], default="quick")
+    c.add_argument("--trials", type=int, default=3)
+
     lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)
     lk.add_argument("--indices", required=True)
     lk.add_argument("--profile", required=True)
@@ -563,6 +712,7 @@ def main() -> None:
 
     args = parser.parse_args()
     commands = {"quality": quality, "targets": targets, "full-run": full_run,
+                "variants": variants, "sensitivity": sensitivity, "clip": clip_readings,
                 "_train": train_worker, "_lockstep": lockstep_worker}  # fmt: skip
     commands[args.command](args)
 
