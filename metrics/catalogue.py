@@ -223,6 +223,9 @@ _PLAN: tuple[MetricSpec, ...] = (
           " and 1 means no plan of the problem has less jerk."),
 )  # fmt: skip
 
+_SETTING = (1e-9, 0.0, NONE)
+"""Tolerance of a recorded setting: any change beyond rounding counts."""
+
 _EXECUTION: tuple[MetricSpec, ...] = tuple(
     _spec(name, unit, tol, label, source="execution", rows=rows, all_row=all_row)
     for name, unit, tol, label, rows, all_row in (
@@ -255,6 +258,23 @@ _EXECUTION: tuple[MetricSpec, ...] = tuple(
         ("exec_ok", "1", (0.0, 0.01, HIGHER), "executed without fault", "all",
          "1 when the execution raised no warning, refusal or watchdog trip"),
     )
+)  # fmt: skip
+
+# The drive settings a pneumatic MuJoCo replay ran with (trajbench.validate.drive), one row each:
+# any change counts, since every executed metric depends on them.
+_DRIVE_SETTINGS = (
+    ("valve_time_constant", "s", "valve lag", "the valves' pressure time constant"),
+    ("supply_pressure", "Pa", "supply pressure", "the supply gauge pressure"),
+    ("deadband", "1", "valve deadband", "the valves' spool overlap"),
+    ("conductance", "m^3/(s Pa)", "valve conductance", "the valves' port conductance"),
+    ("bandwidth", "Hz", "PID bandwidth", "the closed-loop bandwidth the gains are set for"),
+    ("damping_ratio", "1", "PID damping ratio", "the damping ratio the gains are set for"),
+    ("feedforward", "1", "feed-forward share", "the share of the model feed-forward applied"),
+)
+_EXECUTION += tuple(
+    _spec(f"exec_drive_{key}", unit, _SETTING, f"drive: {label}", source="execution", rows="all",
+          all_row=what)
+    for key, unit, label, what in _DRIVE_SETTINGS
 )  # fmt: skip
 
 _LINK_TIMING = (1.0, 1.0, LOWER)  # [ms]: real-time figures vary with the machine's load

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
@@ -28,6 +29,9 @@ from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
 from trajbench.report.cli import check_command, report_command
 from trajbench.validate.link.cli import robot as robot_command
+
+if TYPE_CHECKING:
+    from trajbench.validate.drive import DriveSettings
 
 EXIT_FAILED_CHECK = 1
 """Exit code of ``trajbench validate`` when a run could not be validated."""
@@ -118,13 +122,14 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str,
         ablation: bool, executor: str, workers: int, ray_address: str | None, resume: bool,
         out_dir: str, validate_with: str, mode: str, link: str | None, key_file: str | None,
-        progress: bool, report: bool, units: str,
+        drive_opts: tuple[str, ...], progress: bool, report: bool, units: str,
         planner_opts: tuple[str, ...]) -> None:  # fmt: skip
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
     from trajbench.metrics.catalogue import check_units
 
     check_units(units)
+    drive = _drive_settings(drive_opts, validate_with, mode)
     from trajbench.executors import make_executor
     from trajbench.experiment import ExperimentConfig, with_ablation
     from trajbench.planner_options import parse_planner_options
@@ -171,6 +176,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
             link=link,
             key_file=key_file,
             progress=progress,
+            drive=drive,
         )
         click.echo(describe(summary), err=True)
     for notice in outcome.notices:
@@ -186,6 +192,29 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
 
         path = write_report(outcome.db_path, out_dir, outcome.experiment_id, units=units)
         click.echo(f"report: {path}")
+
+
+def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSettings | None:
+    """``--drive`` options as settings, checked against where plans are executed (``mujoco``,
+    ``link`` or ``none``) before anything is run or written; None without options.
+
+    Raises:
+        InputError: a bad option, or drive settings where no pneumatic replay runs.
+    """
+    if not options:
+        return None
+    from trajbench.validate.drive import parse_drive_options
+    from trajbench.validate.results import check_drive_use
+
+    drive = parse_drive_options(options)
+    if source == "none":
+        raise InputError(
+            "--drive sets the MuJoCo replay's drives: add --validate mujoco",
+            field="drive",
+            value=options[0],
+        )
+    check_drive_use(drive, source=source, mode=mode)
+    return drive
 
 
 @main.command()
@@ -304,6 +333,7 @@ def validate(
     mode: str,
     link: str | None,
     key_file: str | None,
+    drive_opts: tuple[str, ...],
     render: bool,
     progress: bool,
     report: bool,
@@ -317,6 +347,7 @@ def validate(
     from trajbench.metrics.catalogue import check_units
 
     check_units(units)
+    drive = _drive_settings(drive_opts, "link" if link else "mujoco", mode)
     from trajbench.store import results_db
     from trajbench.validate.results import describe, tracking_summary, validate_results
 
@@ -331,6 +362,7 @@ def validate(
         key_file=key_file,
         render=render,
         progress=progress,
+        drive=drive,
     )
     click.echo(describe(summary))
     click.echo(tracking_summary(db, summary, units))

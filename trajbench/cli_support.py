@@ -127,6 +127,11 @@ execution_options = _compose(
                  help="The robot to stream to over the link (docs/link.md)."),
     click.option("--key-file", type=click.Path(dir_okay=False), default=None,
                  help="The link's shared key file (else $TRAJBENCH_LINK_KEY)."),
+    click.option("--drive", "drive_opts", multiple=True, metavar="KEY=VALUE",
+                 help="A pneumatic drive or controller setting of the MuJoCo replay (repeatable):"
+                 " valve_time_constant [s], supply_pressure [Pa], deadband, conductance"
+                 " [m^3/(s Pa)], bandwidth [Hz], damping_ratio, feedforward (share, 0..2);"
+                 " see docs/validation.md."),
 )  # fmt: skip
 """How plans are executed, shared by ``run --validate`` and ``validate``."""
 

@@ -134,6 +134,10 @@ CASES: dict[str, tuple[st.SearchStrategy, Callable[[Sandbox, object], list[str]]
         st.integers(max_value=0).map(str) | NOT_A_NUMBER,
         lambda b, v: [*BASE_RUN, "--workers", str(v), "--out", str(b.out)],
     ),
+    "run --validate mujoco --drive": (
+        WORDS,
+        lambda b, v: [*BASE_RUN, "--validate", "mujoco", "--drive", str(v), "--out", str(b.out)],
+    ),
     "run --out under a file": (
         WORDS,
         lambda b, v: [*BASE_RUN, "--out", str(Path(b.file("f", "x")) / "sub" / str(v).strip("/"))],

@@ -88,6 +88,45 @@ def test_planner_opt_reaches_the_planner(tmp_path: Path) -> None:
     assert params["hold_duration"] is True
 
 
+DRIVE_REFUSALS = [
+    (["--drive", "valve_time_constan=0.1"], "did you mean 'valve_time_constant'"),
+    (["--drive", "bandwidth"], "expected KEY=VALUE"),
+    (["--drive", "bandwidth=fast"], "must be a number [Hz]"),
+    (["--drive", "valve_time_constant=2"], "must be in (0, 1] s"),
+    (["--drive", "bandwidth=4", "--drive", "bandwidth=5"], "given twice"),
+    (["--drive", "bandwidth=4", "--mode", "servo"], "not to --mode servo"),
+    (["--drive", "bandwidth=4", "--link", "udp://127.0.0.1:9"], "apply to the MuJoCo replay"),
+]
+"""Bad ``--drive`` uses, each with a word of its one-line message."""
+
+
+@pytest.mark.parametrize(("options", "message"), DRIVE_REFUSALS)
+def test_run_drive_bad_input(tmp_path: Path, options: list[str], message: str) -> None:
+    out = tmp_path / "never"
+    args = ["run", "--planners", "quintic", "--subjects", "DEMO01", "--validate", "mujoco",
+            *options, "--out", str(out), "--no-progress"]  # fmt: skip
+    if "--link" in options:
+        args[args.index("mujoco")] = "link"
+    assert_refused(args, message, out)
+
+
+def test_run_drive_needs_a_mujoco_validation(tmp_path: Path) -> None:
+    out = tmp_path / "never"
+    args = ["run", "--planners", "quintic", "--drive", "bandwidth=4", "--out", str(out)]
+    assert_refused(args, "add --validate mujoco", out)
+
+
+@pytest.mark.parametrize(("options", "message"), DRIVE_REFUSALS)
+def test_validate_drive_bad_input(tmp_path: Path, options: list[str], message: str) -> None:
+    db = build_fake_db(tmp_path / "res", planners=("quintic",), ablation=False, execution=False,
+                       render=False, failure=False)  # fmt: skip
+    before = sorted(p.name for p in db.parent.iterdir())
+    assert_refused(["validate", str(db), *options, "--no-progress"], message, tmp_path / "never")
+    assert sorted(p.name for p in db.parent.iterdir()) == before, "no model, render or report"
+    with ResultsStore(db) as store:
+        assert store.metrics(store.latest_experiment(), source="mujoco").empty, "nothing stored"
+
+
 @pytest.mark.parametrize("command", ["run", "report", "validate"])
 def test_units_bad_input(tmp_path: Path, command: str) -> None:
     out = tmp_path / "never"

@@ -24,6 +24,7 @@ from scipy.interpolate import CubicHermiteSpline
 from trajbench.errors import InputError
 from trajbench.types import N_JOINTS, Trajectory
 from trajbench.validate.actuators import valve_opening
+from trajbench.validate.drive import BANDWIDTH_HZ, DAMPING
 from trajbench.validate.mujoco_model import ExoModel, nominal_inertia, servo_gains
 
 FRICTION_SMOOTHING = 0.05
@@ -34,11 +35,12 @@ DEADBAND_SMOOTHING = 0.01
 
 _INV_DEADBAND_SMOOTHING = 1.0 / DEADBAND_SMOOTHING
 
-PNEUMATIC_BANDWIDTH = 8.0
-"""Closed-loop natural frequency of the pneumatic position loop [Hz]."""
+PNEUMATIC_BANDWIDTH = BANDWIDTH_HZ
+"""Closed-loop natural frequency of the pneumatic position loop [Hz] (8 Hz; settable per replay,
+:class:`~trajbench.validate.drive.DriveSettings`)."""
 
-DAMPING_RATIO = 1.0
-"""Closed-loop damping ratio of the feedback design [-]."""
+DAMPING_RATIO = DAMPING
+"""Closed-loop damping ratio of the feedback design [-] (1)."""
 
 CONTROL_PERIOD = 0.002
 """Period of the pneumatic controller [s] (500 Hz; the physics runs at the model's timestep)."""

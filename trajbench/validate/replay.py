@@ -23,10 +23,12 @@ from trajbench.validate.controller import (
     PneumaticController,
     ServoController,
     control_period_for,
+    design_gains,
     feedforward_torque,
     sample_reference,
     timestep_for,
 )
+from trajbench.validate.drive import DriveSettings
 from trajbench.validate.mujoco_model import MODES, ExoModel
 
 METRIC_PREFIX = "exec_"
@@ -52,6 +54,8 @@ class ReplayResult:
         wall_time_s: wall time of the replay after compiling (resampling, feed-forward, control
             and physics loop) [s]; not stored as a metric.
         warnings: MuJoCo warnings raised during the run (e.g. a diverging simulation).
+        drive: the drive settings of a pneumatic replay (None: servo mode or the link), stored
+            as ``exec_drive_*`` rows.
     """
 
     mode: str
@@ -67,6 +71,7 @@ class ReplayResult:
     control_period: float = 0.001
     wall_time_s: float = 0.0
     warnings: tuple[str, ...] = ()
+    drive: DriveSettings | None = None
 
     @property
     def ok(self) -> bool:
@@ -95,6 +100,8 @@ class ReplayResult:
             out.extend((str(j + 1), prefix + name, float(value[j])) for j in range(N_JOINTS))
             if name in self.totals:
                 out.append(("all", prefix + name, float(self.totals[name])))
+        if self.drive is not None and prefix == METRIC_PREFIX:
+            out.extend(self.drive.rows())
         return out
 
     def series(self) -> dict[str, NDArray]:
@@ -112,6 +119,7 @@ def replay(
     gains: PIDGains | None = None,
     mj_model: mujoco.MjModel | None = None,
     control_period: float | None = None,
+    drive: DriveSettings | None = None,
 ) -> ReplayResult:
     """Play a trajectory on the MuJoCo model.
 
@@ -131,16 +139,30 @@ def replay(
             divides dt; None takes the longest such period up to 2 ms (500 Hz)
             (:func:`~trajbench.validate.controller.control_period_for`). The metrics come from
             logs at this rate.
+        drive: pneumatic mode: valve, supply pressure, gain design and feed-forward share
+            (:class:`~trajbench.validate.drive.DriveSettings`); they replace the model's valves
+            and supply pressure and set the gains. None: the model's drives and the default
+            gains (``gains`` if given). A feed-forward share below 1 starts the integrator at
+            the rest of the holding torque, so the arm is held at the start as with the full
+            feed-forward.
 
     Returns:
-        The executed motion and its metrics.
+        The executed motion and its metrics (with the drive settings' rows in pneumatic mode).
 
     Raises:
-        InputError: unknown mode, an ``mj_model`` whose timestep does not divide dt, or a
-            control period that does not fit.
+        InputError: unknown mode, an ``mj_model`` whose timestep does not divide dt, a control
+            period that does not fit, or both ``gains`` and ``drive``.
     """
     if mode not in MODES:
         raise InputError(f"unknown mode {mode!r}; valid: {MODES}", field="mode", value=mode)
+    if drive is not None and gains is not None:
+        raise InputError("give gains or drive settings, not both", field="gains")
+    if mode == "pneumatic" and drive is not None:
+        model = replace(model, drives=drive.drives(model.drives))
+    elif mode == "pneumatic" and gains is None:
+        drive = DriveSettings.of_drives(model.drives)  # None when the joints' valves differ
+    else:
+        drive = None
     if mj_model is None:
         h = timestep_for(trajectory.dt, model.timestep)
         m = (model if h == model.timestep else model.with_timestep(h)).compile(mode)
@@ -150,19 +172,32 @@ def replay(
         control_period = control_period_for(trajectory.dt, m.opt.timestep)
     start = time.perf_counter()
     ref = sample_reference(trajectory, m.opt.timestep)
-    tau_ff = feedforward_torque(model, m, trajectory, ref) if feedforward else None
+    share = drive.feedforward if drive is not None else 1.0
+    if drive is not None and not feedforward:
+        drive = replace(drive, feedforward=0.0)  # what is recorded: no feed-forward at all
+    tau_model = feedforward_torque(model, m, trajectory, ref) if feedforward else None
+    tau_ff = tau_model if tau_model is None or share == 1.0 else share * tau_model
     d = mujoco.MjData(m)
     d.qpos[:] = ref.q[0]
     d.qvel[:] = ref.qd[0]
     t_max = model.torque_limits
-    if mode == "pneumatic" and tau_ff is not None:
-        d.act[:] = np.clip(tau_ff[0] / t_max, -1.0, 1.0)  # the drives hold the first posture
+    if mode == "pneumatic" and tau_model is not None:
+        d.act[:] = np.clip(tau_model[0] / t_max, -1.0, 1.0)  # the drives hold the first posture
     mujoco.mj_forward(m, d)
 
     if mode == "pneumatic":
+        if gains is None:
+            design = drive or DriveSettings()  # valves that differ by joint: the default gains
+            gains = design_gains(model, bandwidth_hz=design.bandwidth,
+                                 damping_ratio=design.damping_ratio, mj_model=m)  # fmt: skip
+        integral = None
+        if tau_model is not None and share != 1.0:
+            # the integrator holds what the feed-forward lacks at the start (the arm at rest)
+            integral = ((1.0 - share) * tau_model[0] / gains.ki).tolist()
         controller: PneumaticController | ServoController = PneumaticController(
-            model, ref, tau_ff, gains, mj_model=m, control_period=control_period
-        )
+            model, ref, tau_ff, gains, mj_model=m, control_period=control_period,
+            integral=integral,
+        )  # fmt: skip
         log = controller.run(m, d)
         sat = log.saturated
     else:
@@ -175,7 +210,7 @@ def replay(
     executed = Trajectory(trajectory.dt, np.nan_to_num(q_exec) if warnings else q_exec)
     result = execution_result(mode, trajectory, executed, model, log.period, per_sample, log.qd,
                      log.torque, sat, wall, warnings)  # fmt: skip
-    return replace(result, timestep=float(m.opt.timestep), control_period=log.period)
+    return replace(result, timestep=float(m.opt.timestep), control_period=log.period, drive=drive)
 
 
 def _warnings(d: mujoco.MjData) -> tuple[str, ...]:

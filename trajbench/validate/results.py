@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ from trajbench.metrics.catalogue import MetricRow
 from trajbench.robot import load_profile, resolve_limits
 from trajbench.store import ResultsStore, results_db
 from trajbench.types import Trajectory
+from trajbench.validate.drive import DriveSettings
 
 RENDER_FILE = "render_keypoints.png"
 SOURCES = ("mujoco", "link")
@@ -75,14 +76,43 @@ def _series_rows(
     return rows
 
 
+def check_drive_use(drive: DriveSettings | None, *, source: str, mode: str) -> None:
+    """Refuse drive settings where they do not apply (before anything is run or written).
+
+    Raises:
+        InputError: drive settings with the robot link (its drives are the robot's) or with the
+            ideal servos (they have no valve).
+    """
+    if drive is None:
+        return
+    if source != "mujoco":
+        raise InputError(
+            "drive settings apply to the MuJoCo replay; over the link the robot's own drives"
+            " run (drop --drive, or validate on MuJoCo)",
+            field="drive",
+            value=source,
+        )
+    if mode != "pneumatic":
+        raise InputError(
+            f"drive settings apply to the pneumatic drives, not to --mode {mode} (ideal servos)",
+            field="drive",
+            value=mode,
+        )
+
+
 def _executor(
-    source: str, *, mode: str, link: str | None, key_file: str | None
+    source: str,
+    *,
+    mode: str,
+    link: str | None,
+    key_file: str | None,
+    drive: DriveSettings | None = None,
 ) -> Callable[[Trajectory, Any], Any]:
     """A function (plan, model) -> result with ``executed``, ``rows()`` and ``series()``."""
     if source == "mujoco":
         from trajbench.validate.replay import replay
 
-        return lambda traj, model: replay(traj, model, mode=mode)
+        return lambda traj, model: replay(traj, model, mode=mode, drive=drive)
     if not link:
         raise InputError("link validation needs an address udp://HOST:PORT", field="link")
     from trajbench.validate.link.client import stream_plan
@@ -103,6 +133,7 @@ def validate_results(
     key_file: str | None = None,
     render: bool = True,
     progress: bool = True,
+    drive: DriveSettings | None = None,
 ) -> ValidationSummary:
     """Execute the stored plans of an experiment and store what was executed.
 
@@ -116,9 +147,12 @@ def validate_results(
         key_file: the link's shared-key file (else the environment variable).
         render: write the keypoint render of the first trial.
         progress: show a progress bar.
+        drive: the pneumatic drive and controller settings of the MuJoCo replay (None: the
+            model's defaults); recorded with every execution as ``exec_drive_*`` rows.
 
     Raises:
-        InputError: a missing database or experiment, an unknown source or planner.
+        InputError: a missing database or experiment, an unknown source or planner, drive
+            settings with the link or the servo mode.
     """
     from tqdm import tqdm
 
@@ -127,6 +161,7 @@ def validate_results(
 
     if source not in SOURCES:
         raise InputError(f"unknown source {source!r}; valid: {SOURCES}", field="validate")
+    check_drive_use(drive, source=source, mode=mode)
     db = results_db(results)
     folder = db.parent
     with ResultsStore(db, must_exist=True) as store:
@@ -145,7 +180,7 @@ def validate_results(
             runs = runs[runs.planner.isin(planners)]
         profile = load_profile(config.get("robot", "rehab4dof"))
         limits = resolve_limits(config.get("robot", "rehab4dof"), config.get("patient"))
-        execute = _executor(source, mode=mode, link=link, key_file=key_file)
+        execute = _executor(source, mode=mode, link=link, key_file=key_file, drive=drive)
         stored_as = "mujoco-servo" if source == "mujoco" and mode == "servo" else source
         models: dict[tuple[str, str], ExoModel] = {}
         files: list[Path] = []
@@ -163,6 +198,8 @@ def validate_results(
             if key not in models:
                 subject = subject_for_trial(str(trial.source), key[0], side=key[1], arm=profile.arm)
                 models[key] = ExoModel(profile=profile, limits=limits, subject=subject)
+                if drive is not None:  # the written MJCF holds the valves that ran
+                    models[key] = replace(models[key], drives=drive.drives(models[key].drives))
                 written = write_mjcf(models[key], folder, mode=mode)
                 files += [written] if written not in files else []
             dt, q = stored
@@ -192,14 +229,17 @@ def validate_results(
             else:
                 notes.append(rendered)
     return ValidationSummary(stored_as, done, tuple(failed), tuple(files), tuple(notes), eid,
-                             _mode_words(source, mode, link), skipped)  # fmt: skip
+                             _mode_words(source, mode, link, drive), skipped)  # fmt: skip
 
 
-def _mode_words(source: str, mode: str, link: str | None) -> str:
+def _mode_words(source: str, mode: str, link: str | None, drive: DriveSettings | None) -> str:
     if source == "link":
         return f"over the robot link {link}"
-    drives = "ideal servos" if mode == "servo" else "pneumatic drives"
-    return f"on the MuJoCo model with {drives}"
+    if mode == "servo":
+        return "on the MuJoCo model with ideal servos"
+    if drive is None or drive.is_default:
+        return "on the MuJoCo model with pneumatic drives"
+    return f"on the MuJoCo model with pneumatic drives ({drive.describe()})"
 
 
 def _render_first_trial(trials: Any, models: dict, folder: Path) -> Path | str:
