@@ -17,6 +17,7 @@ from tests.report.fakes import (
     EXPECTED_PCT,
     FAILURE_MESSAGE,
     QUINTIC_PER_JOINT,
+    REWARD_EPISODES,
     TRIALS,
     build_fake_db,
 )
@@ -37,7 +38,7 @@ from trajbench.report.figures import AbsentFigure, FigureImage, executed_trackin
 from trajbench.report.html import render_html
 from trajbench.report.paper import HEADLINE_CLAIMS
 from trajbench.report.runset import build_run_set, paired_comparison
-from trajbench.report.tables import compare_planners, fmt
+from trajbench.report.tables import fmt
 from trajbench.store import ResultsStore
 
 PCT_TOL = 1e-9
@@ -56,7 +57,7 @@ def content(fake_db: Path) -> ReportContent:
 
 
 def test_claims_have_known_verdicts_and_changes(content: ReportContent) -> None:
-    by_metric = {r.claim.metric: r for r in content.claims}
+    by_metric = {r.claim.metric: r for r in content.claims if r.reading.reading.key == "R1"}
     assert {m: r.verdict for m, r in by_metric.items()} == EXPECTED_CLAIMS
     for metric, pct in EXPECTED_PCT.items():
         assert_allclose(
@@ -88,10 +89,11 @@ def test_verdict_needs_the_interval_on_the_claims_side() -> None:
 def test_claims_not_measured_without_ppo(tmp_path: Path) -> None:
     db = build_fake_db(tmp_path, planners=("quintic", "spline"), ablation=False)
     with ResultsStore(db) as store:
-        results = check_claims(compare_planners(build_run_set(load_report_data(store))))
-    assert [r.verdict for r in results] == [NOT_MEASURED] * len(HEADLINE_CLAIMS)
+        results = check_claims(build_run_set(load_report_data(store)))
+    assert [r.verdict for r in results] == [NOT_MEASURED] * 3 * len(HEADLINE_CLAIMS)
     md = write_report(db).with_suffix(".md").read_text()
-    assert "not measured" in md and "no runs of ppo" in md
+    assert "not measured: no runs of ppo in the comparison" in md
+    assert "not measured: no mujoco metrics stored" not in md, "the fakes are validated"
 
 
 def test_percent_change_uses_the_trials_both_planned(tmp_path: Path) -> None:
@@ -119,13 +121,16 @@ def test_sd_table_is_in_degrees_with_the_paper_row(content: ReportContent) -> No
     assert quintic[2] == f"{fmt(mean_deg.mean())} ± {fmt(mean_deg.std(ddof=1))}"
     ppo = next(r for r in table.rows if r[0] == "ppo")
     assert ppo[2].endswith("(-50.0%)") and ppo[-2] == "-50.0%" and ppo[-1] == "[-50.0, -50.0]"
-    paper = table.rows[-1]
-    assert paper[0].startswith("paper") and paper[-2] == "-58.1%"
-    assert set(paper[2:6]) == {"n/a"}, "per-joint paper values are not read here"
+    table2, table3 = table.rows[-2:]
+    assert table2[0] == "paper, ppo (Table 2)" and table3[0] == "paper, quintic (Table 3)"
+    assert table2[2:6] == tuple(fmt(np.rad2deg(v)) for v in (0.03, 0.04, 0.21, 0.08)), "deg"
+    assert table3[2:6] == tuple(fmt(np.rad2deg(v)) for v in (0.08, 0.09, 0.44, 0.21))
+    assert table2[-2:] == ("-58.1%", "-58.1%"), "the text's average and the tables' average"
     jerk = next(t for t in content.sd_tables if t.id == "table-std_jerk")
-    assert "not read" in jerk.note and jerk.rows[-1][-2] == "-70.65%"
+    assert jerk.rows[-2][-2:] == ("-70.65%", "-72.3%"), "the tables' jerk average is not the text's"
+    assert "Tables 2 and 3" in jerk.note
     accel = next(t for t in content.sd_tables if t.id == "table-std_qdd")
-    assert accel.rows[-1][-2] == "not stated"
+    assert accel.rows[-2][-2:] == ("not stated", "-71.8%")
 
 
 def test_ablation_table(content: ReportContent, tmp_path: Path) -> None:
@@ -151,6 +156,32 @@ def test_ablation_labels() -> None:
     assert run_label("ppo", {"config": {"ablation": "tracking"}}) == "ppo[tracking]"
     assert run_label("ppo", {"config": {"ablation": "full"}}) == "ppo"
     assert run_label("ppo-ablation-tracking", {"ablation": "tracking"}) == "ppo-ablation-tracking"
+    assert run_label("ppo-ablation-full", {"ablation": "full"}) == "ppo", "the method itself"
+
+
+def test_table4_stands_beside_the_ablation(content: ReportContent) -> None:
+    """The printed rows, and this run's beside them: the stage's runs, the final reward (mean of
+    each curve's last 10 % of episodes, over runs) and the jerk SD of J3, in SI units."""
+    rows = {r[0]: r for r in content.table4.rows}
+    assert [r[:4] for r in content.table4.rows] == [
+        ("tracking only", "15.2", "45.8", "0.008"),
+        ("+ smoothness and jerk", "18.5", "19.5", "0.012"),
+        ("+ velocity barrier", "19.1", "18.9", "0.011"),
+        ("full model (+ keypoints)", "19.8", "18.2", "0.007"),
+    ]
+    assert rows["tracking only"][4] == "ppo-ablation-tracking"
+    assert rows["full model (+ keypoints)"][4] == "ppo", "the full reward is the method"
+    assert rows["+ velocity barrier"][4].startswith("no ") and rows["+ velocity barrier"][5] == "–"
+    episodes = np.arange(REWARD_EPISODES)
+    last = -50 + 45 * (1 - np.exp(-episodes[-REWARD_EPISODES // 10 :] / 10.0))
+    finals = np.array([last.mean() + seed for _trial in TRIALS for seed in (0, 1)])
+    assert (
+        rows["full model (+ keypoints)"][5] == f"{fmt(finals.mean())} ± {fmt(finals.std(ddof=1))}"
+    )
+    jerk_j3 = QUINTIC_PER_JOINT["std_jerk"][2] * 0.25 * (1.0 + 0.1 * np.arange(len(TRIALS)))
+    assert (
+        rows["full model (+ keypoints)"][6] == f"{fmt(jerk_j3.mean())} ± {fmt(jerk_j3.std(ddof=1))}"
+    )
 
 
 def test_failures_and_runs_tables(content: ReportContent) -> None:
@@ -217,7 +248,7 @@ def test_report_files_are_self_contained(fake_db: Path, tmp_path: Path) -> None:
             assert f'href="figures/{fig_id}.{fmt_}"' in html
     assert "0123abc" in html and "testhost" in html, "provenance: commit and host"
     md = (tmp_path / "out" / "report.md").read_text()
-    assert "| jerk SD | -70.65% | -75.0% | [-75.0, -75.0] | 3 |" in md
+    assert "| R1 (plan) | jerk SD | -70.65% | -72.3% | -75.0% ± 0 | [-75.0, -75.0] | 3 |" in md
     assert "held" in md and "Failures by status" in md
 
 

@@ -1,51 +1,197 @@
-"""The claims check: the paper's headline reductions against ``quintic`` beside what this run
-measured for ``ppo``, each stated as held, not held, undecided or not measured.
+"""The claims check: the paper's three headline reductions, under each reading of its Tables 2/3,
+beside what this run measured.
 
-The measured value is the mean over the trials of the run set of each trial's mean over J1..J4
-of the % change (``ppo`` vs ``quintic``, paired per trial), with its bootstrap interval
-(:mod:`trajbench.report.runset`). A reduction claim is *held* when the whole interval lies at or
-below the paper's figure (this run shows at least the claimed reduction), *not held* when the
-whole interval lies above it, and *undecided* when the interval contains it. It is *not
-measured* without a common trial of both planners.
+The paper (section 4) compares the SDs of its learned trajectory and of a fifth-order polynomial
+without saying what motion they are SDs of (``docs/paper_notes.md``). Each claim is therefore
+checked under three readings (:data:`READINGS`), each on its own run set
+(:func:`trajbench.report.runset.build_run_set` of the reading's source):
+
+- **R1**, the planned trajectory: ``std_q``, ``std_qd``, ``std_qdd``, ``std_jerk`` (source
+  ``plan``);
+- **R2**, the executed motion: the same SDs of the motion executed on the MuJoCo pneumatic model
+  (``exec_std_*``, source ``mujoco``) or over the robot link (source ``link``);
+- **R3**, the executed tracking error e = q_exec - q_plan and its derivatives
+  (``exec_err_std_*``, the same sources).
+
+Per claim and reading the measured value is the mean over the trials of each trial's mean over
+J1..J4 of ``ppo``'s % change against ``quintic`` (paired per trial), with its bootstrap interval.
+A reduction claim is *held* when the whole interval lies at or below the paper's figure, *not
+held* when the whole interval lies above it, *undecided* when the interval contains it, and *not
+measured* without a common trial (or without the reading's source). Each claim is checked
+against the text's figure and against the one its own Tables 2/3 give (they differ for the jerk:
+-70.65 % against -72.3 %). Beside it: ``ppo`` against its own spline reference (what the learning
+adds), and ``ppo`` against every variant of the quintic baseline that ran (the paper does not
+state the rule).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from trajbench.report.data import BASELINE_PLANNER, PAPER_PLANNER
-from trajbench.report.paper import HEADLINE_CLAIMS, HEADLINE_SOURCE, HeadlineClaim
-from trajbench.report.stats import CONFIDENCE
-from trajbench.report.tables import Comparisons, Table, fmt_ci, fmt_pct, paper_pct
+from trajbench.report.data import BASELINE_PLANNER, JOINTS, PAPER_PLANNER
+from trajbench.report.paper import (
+    HEADLINE_CLAIMS,
+    HEADLINE_SOURCE,
+    TABLE_23_DECIMALS,
+    HeadlineClaim,
+    printed,
+)
+from trajbench.report.runset import PLAN_SOURCE, PairedComparison, RunSet, paired_comparison
+from trajbench.report.stats import CONFIDENCE, ChangeSummary
+from trajbench.report.tables import DASH, Table, drive_note, fmt, fmt_ci, fmt_pct, paper_pct
 
 HELD = "held"
 NOT_HELD = "not held"
 UNDECIDED = "undecided"
 NOT_MEASURED = "not measured"
 
+REDUCTION = "fall"
+INCREASE = "rise"
+NO_CLEAR_CHANGE = "no clear change"
+
+LEARNING_REFERENCE = "spline"
+"""The reference ``ppo`` corrects (Q_ref, the clamped cubic spline): ``ppo`` against it is what
+the learning itself adds."""
+
+BASELINE_RULES: tuple[str, ...] = (BASELINE_PLANNER, "quintic-rest", "quintic-c4")
+"""The variants of the paper's fifth-order polynomial baseline (``docs/planners.md``): the slope
+heuristic, at rest at every keypoint, and the C4 quintic spline (minimum-jerk interpolant)."""
+
+EXECUTED_SOURCES: tuple[str, ...] = ("mujoco", "link", "mujoco-servo")
+"""Executed sources in the order the claims check shows them (others follow, sorted)."""
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of what the SDs of the paper's Tables 2/3 are SDs of.
+
+    Attributes:
+        key: ``R1``, ``R2`` or ``R3``.
+        title: what is measured, in words.
+        prefix: the prefix that turns a plan metric into this reading's (``exec_err_``).
+        executed: True when the reading needs an executed motion (sources other than ``plan``).
+    """
+
+    key: str
+    title: str
+    prefix: str
+    executed: bool
+
+    def metric(self, plan_metric: str) -> str:
+        """This reading's metric for a Table 2/3 column (``std_q`` -> ``exec_err_std_q``)."""
+        return self.prefix + plan_metric
+
+
+READINGS: tuple[Reading, ...] = (
+    Reading("R1", "planned trajectory", "", False),
+    Reading("R2", "executed motion", "exec_", True),
+    Reading("R3", "executed tracking error (executed - planned)", "exec_err_", True),
+)
+"""The three readings of Tables 2/3, in order."""
+
+
+@dataclass(frozen=True)
+class ReadingSet:
+    """A reading on one source, with the run set it is measured on.
+
+    Attributes:
+        reading: the reading.
+        source: ``plan``, ``mujoco``, ``link``, ...
+        run_set: the run set of that source (None: the source has no stored metric).
+    """
+
+    reading: Reading
+    source: str
+    run_set: RunSet | None
+
+    @property
+    def label(self) -> str:
+        """``R2 (mujoco)``."""
+        return f"{self.reading.key} ({self.source})"
+
+
+def reading_sets(plan: RunSet, executed: Mapping[str, RunSet]) -> list[ReadingSet]:
+    """Every reading on every source it applies to: R1 on ``plan``; R2 and R3 on each executed
+    source (``mujoco`` when none was stored, with no run set: not measured)."""
+    sources = [s for s in EXECUTED_SOURCES if s in executed]
+    sources += sorted(s for s in executed if s not in EXECUTED_SOURCES)
+    out = [ReadingSet(READINGS[0], PLAN_SOURCE, plan)]
+    for reading in READINGS[1:]:
+        if not sources:
+            out.append(ReadingSet(reading, EXECUTED_SOURCES[0], None))
+        out += [ReadingSet(reading, s, executed[s]) for s in sources]
+    return out
+
 
 @dataclass(frozen=True)
 class ClaimResult:
-    """A headline claim and what this run measured.
+    """One headline claim under one reading, and what this run measured.
 
     Attributes:
         claim: the paper's claim.
-        per_joint_pct: measured mean % change of J1..J4, shape (4,) (NaN where not measured).
-        mean_pct: the mean over the trials of each trial's mean over the joints (NaN when not
-            measured).
-        ci: the bootstrap interval of ``mean_pct`` (low, high) [%].
-        n_trials: the paired trials.
-        verdict: ``held``, ``not held``, ``undecided`` or ``not measured``.
+        reading: the reading and its source.
+        metric: the metric read (``exec_err_std_jerk``).
+        ours_ppo: ``ppo``'s mean over the run set's trials per joint (SI units), shape (4,).
+        ours_baseline: ``quintic``'s, shape (4,).
+        change: ``ppo`` against ``quintic``, paired per trial (None: not measured).
+        learning: ``ppo`` against its spline reference, paired (None: no spline runs).
+        rules: per variant of the quintic baseline that ran, ``ppo`` against it.
+        verdict: against the text's figure.
+        verdict_tables: against the figure of the printed Tables 2/3.
     """
 
     claim: HeadlineClaim
-    per_joint_pct: np.ndarray
-    mean_pct: float
-    ci: tuple[float, float]
-    n_trials: int
+    reading: ReadingSet
+    metric: str
+    ours_ppo: np.ndarray
+    ours_baseline: np.ndarray
+    change: PairedComparison | None
+    learning: PairedComparison | None
+    rules: tuple[tuple[str, PairedComparison], ...]
     verdict: str
+    verdict_tables: str
+
+    @property
+    def mean(self) -> ChangeSummary | None:
+        """The mean-of-joints summary of ``ppo`` vs ``quintic`` (None: not measured)."""
+        return self.change.mean if self.change is not None else None
+
+    @property
+    def per_joint_pct(self) -> np.ndarray:
+        """Measured mean % change of J1..J4, shape (4,) (NaN where not measured)."""
+        if self.change is None:
+            return np.full(len(JOINTS), np.nan)
+        return np.array([s.mean for s in self.change.joints])
+
+    @property
+    def mean_pct(self) -> float:
+        """The mean over the trials of each trial's mean % change over the joints (NaN: none)."""
+        return self.mean.mean if self.mean is not None else float("nan")
+
+    @property
+    def ci(self) -> tuple[float, float]:
+        """The bootstrap interval of :attr:`mean_pct` [%]."""
+        return self.mean.ci if self.mean is not None else (float("nan"), float("nan"))
+
+    @property
+    def n_trials(self) -> int:
+        """The paired trials with every joint defined."""
+        return self.mean.n if self.mean is not None else 0
+
+    @property
+    def direction(self) -> str:
+        """``fall`` when the interval lies below 0, ``rise`` above, else ``no clear change``
+        (``not measured`` without an interval)."""
+        return direction(self.ci)
+
+    @property
+    def reproduced(self) -> bool:
+        """True when this run shows the paper's direction and size: a fall whose interval
+        reaches the text's figure (held or undecided)."""
+        return self.direction == REDUCTION and self.verdict in (HELD, UNDECIDED)
 
 
 def verdict(ci: tuple[float, float], paper_pct: float) -> str:
@@ -70,64 +216,282 @@ def verdict(ci: tuple[float, float], paper_pct: float) -> str:
     return UNDECIDED
 
 
-def check_claims(comparisons: Comparisons) -> list[ClaimResult]:
-    """Every headline claim checked against this run's paired ``ppo`` vs ``quintic``."""
+def direction(ci: tuple[float, float]) -> str:
+    """``fall`` (interval below 0), ``rise`` (above 0), ``no clear change`` (across), or ``not
+    measured`` (no interval)."""
+    low, high = ci
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return NOT_MEASURED
+    if high < 0:
+        return REDUCTION
+    if low > 0:
+        return INCREASE
+    return NO_CLEAR_CHANGE
+
+
+def _means(run_set: RunSet | None, label: str, metric: str) -> np.ndarray:
+    if run_set is None:
+        return np.full(len(JOINTS), np.nan)
+    return np.array([run_set.stats(label, metric, j)[0] for j in JOINTS])
+
+
+def _compare(run_set: RunSet | None, metric: str, baseline: str) -> PairedComparison | None:
+    if run_set is None or not {PAPER_PLANNER, baseline} <= set(run_set.labels):
+        return None
+    c = paired_comparison(run_set, PAPER_PLANNER, metric, baseline=baseline)
+    return c if c.mean is not None and c.mean.n else None
+
+
+def check_claims(plan: RunSet, executed: Mapping[str, RunSet] | None = None) -> list[ClaimResult]:
+    """Every headline claim under every reading (R1 on the plan, R2 and R3 on each executed
+    source), reading by reading.
+
+    Args:
+        plan: the planned motion's run set.
+        executed: per executed source (``mujoco``, ``link``), its run set.
+    """
     results = []
-    for claim in HEADLINE_CLAIMS:
-        c = comparisons.get(PAPER_PLANNER, claim.metric)
-        if c is None or c.mean is None or comparisons.baseline != BASELINE_PLANNER:
-            nan = float("nan")
-            results.append(ClaimResult(claim, np.full(4, np.nan), nan, (nan, nan), 0,
-                                       NOT_MEASURED))  # fmt: skip
-            continue
-        per_joint = np.array([s.mean for s in c.joints])
-        results.append(ClaimResult(claim, per_joint, c.mean.mean, c.mean.ci, c.mean.n,
-                                   verdict(c.mean.ci, claim.change_pct)))  # fmt: skip
+    for rs in reading_sets(plan, executed or {}):
+        for claim in HEADLINE_CLAIMS:
+            metric = rs.reading.metric(claim.metric)
+            change = _compare(rs.run_set, metric, BASELINE_PLANNER)
+            ci = change.mean.ci if change is not None and change.mean else (np.nan, np.nan)
+            rules = tuple(
+                (rule, c)
+                for rule in BASELINE_RULES
+                if (c := _compare(rs.run_set, metric, rule)) is not None
+            )
+            results.append(
+                ClaimResult(
+                    claim=claim,
+                    reading=rs,
+                    metric=metric,
+                    ours_ppo=_means(rs.run_set, PAPER_PLANNER, metric),
+                    ours_baseline=_means(rs.run_set, BASELINE_PLANNER, metric),
+                    change=change,
+                    learning=_compare(rs.run_set, metric, LEARNING_REFERENCE),
+                    rules=rules,
+                    verdict=verdict(ci, claim.change_pct),
+                    verdict_tables=verdict(ci, claim.tables_pct),
+                )
+            )
     return results
 
 
-def claims_table(results: list[ClaimResult], comparisons: Comparisons) -> Table:
-    """The claims check as a table."""
-    rows = tuple(
-        (
-            r.claim.quantity,
-            paper_pct(r.claim.change_pct),
-            fmt_pct(r.mean_pct),
-            fmt_ci(r.ci),
-            str(r.n_trials),
-            *(fmt_pct(v) for v in r.per_joint_pct),
-            r.verdict,
-        )
-        for r in results
-    )
-    labels = comparisons.run_set.labels
-    missing = [p for p in (PAPER_PLANNER, BASELINE_PLANNER) if p not in labels]
-    note = (
-        f"Paper: {HEADLINE_SOURCE}. Measured: {PAPER_PLANNER} vs {BASELINE_PLANNER} on the trials"
-        " of the run set, paired per trial: the mean over the trials of each trial's mean % change"
-        f" over the four joints, with its {CONFIDENCE:.0%} bootstrap interval, and the mean %"
-        " change per joint. Held: the whole interval at or below the paper's figure; not held:"
-        " the whole interval above it; undecided: the interval contains it."
-        f" {comparisons.run_set.describe()}"
-    )
+def _mean_cell(s: ChangeSummary | None, *, with_sd: bool = True) -> str:
+    if s is None or not s.n:
+        return DASH
+    text = fmt_pct(s.mean)
+    return f"{text} ± {fmt(s.sd)}" if with_sd and np.isfinite(s.sd) else text
+
+
+def _change_cell(c: PairedComparison | None) -> str:
+    """``-66.0% [-66.9, -65.3]`` of a comparison's mean of joints."""
+    if c is None or c.mean is None:
+        return DASH
+    return f"{fmt_pct(c.mean.mean)} {fmt_ci(c.mean.ci)}"
+
+
+def _why_not_measured(rs: ReadingSet, metric: str) -> str:
+    if rs.run_set is None:
+        return f"no {rs.source} metrics stored (trajbench validate)"
+    missing = [p for p in (PAPER_PLANNER, BASELINE_PLANNER) if p not in rs.run_set.labels]
     if missing:
-        note += f" Not measured: the comparison has no runs of {' or '.join(missing)}."
+        return f"no runs of {' or '.join(missing)} in the comparison"
+    if all(rs.run_set.series(PAPER_PLANNER, metric, j).empty for j in JOINTS):
+        return f"no {metric} values stored for {PAPER_PLANNER}"
+    return "no common trial"
+
+
+def claims_table(results: Sequence[ClaimResult]) -> Table:
+    """The claims check as one table: a row per reading and claim."""
+    rows = []
+    for r in results:
+        v, vt = r.verdict, r.verdict_tables
+        if v == NOT_MEASURED:
+            v = f"{NOT_MEASURED}: {_why_not_measured(r.reading, r.metric)}"
+        rows.append(
+            (
+                r.reading.label,
+                r.claim.quantity,
+                paper_pct(r.claim.change_pct),
+                fmt_pct(r.claim.tables_pct),
+                _mean_cell(r.mean),
+                fmt_ci(r.ci),
+                str(r.n_trials),
+                r.direction,
+                _change_cell(r.learning),
+                vt,
+                v,
+            )
+        )
+    note = (
+        f"Paper: {HEADLINE_SOURCE}. Readings of Tables 2/3: "
+        + "; ".join(f"{rd.key}, the SDs of the {rd.title}" for rd in READINGS)
+        + f". Measured: {PAPER_PLANNER} vs {BASELINE_PLANNER} on the trials of the reading's run"
+        " set, paired per trial: the mean over the trials of each trial's mean % change over the"
+        f" four joints ± its SD over the trials, with its {CONFIDENCE:.0%} bootstrap interval."
+        " Held: the whole interval at or below the paper's figure; not held: the whole interval"
+        " above it; undecided: the interval contains it. Direction: the interval below 0 (fall),"
+        " above 0 (rise) or across it. Learning: what the learning adds,"
+        f" {PAPER_PLANNER} against its own reference {LEARNING_REFERENCE} under the same"
+        " reading. Values per joint: the tables below."
+    )
     return Table(
-        title="Claims check: the paper's headline reductions",
+        title="Claims check: the paper's headline reductions under each reading",
         columns=(
+            "reading",
             "claim",
-            "paper, mean of joints [%]",
-            "measured, mean of joints [%]",
+            "paper, text [%]",
+            "paper, Tables 2/3 [%]",
+            f"{PAPER_PLANNER} vs {BASELINE_PLANNER}, mean of joints ± SD [%]",
             f"{CONFIDENCE:.0%} interval [%]",
             "trials",
-            "J1 [%]",
-            "J2 [%]",
-            "J3 [%]",
-            "J4 [%]",
-            "verdict",
+            "direction",
+            f"learning: {PAPER_PLANNER} vs {LEARNING_REFERENCE} [%] [interval]",
+            "verdict (Tables 2/3)",
+            "verdict (text)",
         ),
-        rows=rows,
+        rows=tuple(rows),
         note=note,
         id="table-claims",
         row_classes=tuple(r.verdict.replace(" ", "-") for r in results),
+    )
+
+
+def rules_table(results: Sequence[ClaimResult]) -> Table:
+    """Each claim against every variant of the quintic baseline that ran (columns), per reading."""
+    rules = [b for b in BASELINE_RULES if any(b == name for r in results for name, _ in r.rules)]
+    rows = []
+    for r in results:
+        by_rule = dict(r.rules)
+        cells = []
+        for rule in rules:
+            c = by_rule.get(rule)
+            if c is None or c.mean is None:
+                cells.append(DASH)
+                continue
+            cells.append(f"{_change_cell(c)} {verdict(c.mean.ci, r.claim.change_pct)}")
+        rows.append((r.reading.label, r.claim.quantity, paper_pct(r.claim.change_pct), *cells))
+    note = (
+        "The paper does not say how its fifth-order polynomial sets the velocities and"
+        " accelerations at the interior keypoints. Per variant that ran (docs/planners.md):"
+        f" {PAPER_PLANNER}'s paired change against it, mean of joints [%] with its"
+        f" {CONFIDENCE:.0%} interval, and the verdict against the text's figure."
+        if rules
+        else "No variant of the quintic baseline ran together with ppo."
+    )
+    return Table(
+        title="How each claim's size depends on the quintic baseline's rule",
+        columns=("reading", "claim", "paper, text [%]", *(f"vs {rule}" for rule in rules)),
+        rows=tuple(rows),
+        note=note,
+        id="table-claims-rules",
+    )
+
+
+def _printed(value: float) -> str:
+    return printed(value, TABLE_23_DECIMALS)
+
+
+def _si_unit(metric: str) -> str:
+    from trajbench.metrics.catalogue import CATALOGUE
+
+    return CATALOGUE[metric].unit
+
+
+def detail_tables(results: Sequence[ClaimResult]) -> list[Table]:
+    """Per reading and source, the claims per joint: the paper's Tables 2/3 values and changes
+    beside this run's means and paired changes, all in SI units (rad) as the paper prints them."""
+    tables = []
+    by_reading: dict[str, list[ClaimResult]] = {}
+    for r in results:
+        by_reading.setdefault(r.reading.label, []).append(r)
+    for label, rows_of in by_reading.items():
+        rs = rows_of[0].reading
+        rows: list[tuple[str, ...]] = []
+        for r in rows_of:
+            unit = _si_unit(r.claim.metric)
+            q = r.claim.quantity
+            paper_change = r.claim.paper_ppo / r.claim.paper_quintic * 100.0 - 100.0
+            rows += [
+                (q, f"paper, ppo (Table 2) [{unit}]", *(_printed(v) for v in r.claim.paper_ppo),
+                 DASH),
+                (q, f"paper, quintic (Table 3) [{unit}]",
+                 *(_printed(v) for v in r.claim.paper_quintic), DASH),
+                (q, "paper, change [%]", *(fmt_pct(v) for v in paper_change),
+                 f"{fmt_pct(r.claim.tables_pct)} (Tables 2/3);"
+                 f" {paper_pct(r.claim.change_pct)} (text)"),
+                (q, f"ours, {PAPER_PLANNER} [{unit}]", *(fmt(v) for v in r.ours_ppo), DASH),
+                (q, f"ours, {BASELINE_PLANNER} [{unit}]", *(fmt(v) for v in r.ours_baseline),
+                 DASH),
+                (q, "ours, paired change ± SD [%]",
+                 *(_mean_cell(s) for s in (r.change.joints if r.change else [None] * 4)),
+                 f"{_mean_cell(r.mean)} {fmt_ci(r.ci)}, n = {r.n_trials}"),
+            ]  # fmt: skip
+        what = rs.reading.title
+        note = (
+            f"{rs.reading.key}: the SDs of the {what}"
+            + (f" ({rs.source})" if rs.reading.executed else "")
+            + f", metric {rows_of[0].metric} and its kin; SI units as in the paper. Ours: the"
+            " mean over the trials of the run set (a trial's value is the mean over its seeds);"
+            " paired change: per trial 100 (x - b) / b, mean ± SD over the trials; last column"
+            f" the mean of joints with its {CONFIDENCE:.0%} bootstrap interval."
+        )
+        if rs.run_set is not None:
+            note += f" {rs.run_set.describe()}"
+            if rs.reading.executed and drive_note(rs.run_set):
+                note += f" {drive_note(rs.run_set)}"
+        else:
+            note += f" Not measured: {_why_not_measured(rs, rows_of[0].metric)}."
+        tables.append(
+            Table(
+                title=f"Claims per joint, {label}: {what}",
+                columns=("claim", "row", "J1", "J2", "J3", "J4", "mean of joints"),
+                rows=tuple(rows),
+                note=note,
+                id=f"table-claims-{rs.reading.key.lower()}-{rs.source}",
+            )
+        )
+    return tables
+
+
+def reproduction_summary(results: Sequence[ClaimResult]) -> str:
+    """Which reading, if any, reproduces the paper's direction and size, in one paragraph.
+
+    A claim is reproduced under a reading when its interval lies below 0 and reaches the text's
+    figure (held or undecided). The closest reading is the measured one whose changes lie, on
+    average over the claims, nearest the text's figures (in percentage points).
+    """
+    by_reading: dict[str, list[ClaimResult]] = {}
+    for r in results:
+        by_reading.setdefault(r.reading.label, []).append(r)
+    parts = []
+    distance: dict[str, float] = {}
+    full: list[str] = []
+    for label, rows in by_reading.items():
+        measured = [r for r in rows if r.verdict != NOT_MEASURED]
+        if not measured:
+            parts.append(f"{label}: not measured")
+            continue
+        n_ok = sum(r.reproduced for r in measured)
+        if n_ok == len(HEADLINE_CLAIMS):
+            full.append(label)
+        distance[label] = float(np.mean([abs(r.mean_pct - r.claim.change_pct) for r in measured]))
+        each = ", ".join(
+            f"{r.claim.quantity} {fmt_pct(r.mean_pct)} ({r.direction}, {r.verdict})"
+            for r in measured
+        )
+        parts.append(f"{label}: {n_ok} of {len(measured)} ({each})")
+    if not distance:
+        return "No reading could be measured: no ppo and quintic runs on a common trial."
+    closest = min(distance, key=lambda k: distance[k])
+    if full:
+        head = f"Reproduced in direction and size (all three claims): {', '.join(full)}."
+    else:
+        head = "No reading reproduces all three claims in direction and size."
+    return (
+        f"{head} Claims reproduced (a fall whose interval reaches the text's figure) per"
+        f" reading: {'; '.join(parts)}. Closest to the paper: {closest}, on average"
+        f" {distance[closest]:.1f} percentage points from the text's figures."
     )

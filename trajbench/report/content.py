@@ -10,9 +10,16 @@ from pathlib import Path
 
 from trajbench import __version__
 from trajbench.metrics.catalogue import check_units
-from trajbench.report.claims import ClaimResult, check_claims, claims_table
+from trajbench.report.claims import (
+    ClaimResult,
+    check_claims,
+    claims_table,
+    detail_tables,
+    reproduction_summary,
+    rules_table,
+)
 from trajbench.report.data import ReportData, load_report_data
-from trajbench.report.figures import ReportFigure, build_figures
+from trajbench.report.figures import ReportFigure, build_figures, reward_curves_by_label
 from trajbench.report.runset import RunSet, build_run_set
 from trajbench.report.tables import (
     DEFAULT_UNITS,
@@ -29,6 +36,7 @@ from trajbench.report.tables import (
     quality_tables,
     runs_table,
     sd_tables,
+    table4_table,
 )
 from trajbench.store import ResultsStore
 
@@ -44,13 +52,17 @@ class ReportContent:
         run_set: the planned motion's run set.
         exec_sets: per executed source, its run set.
         comparisons: every planner's paired comparison against the baseline.
-        claims: the claims check.
+        claims: the claims check, per reading (R1, R2, R3) and claim.
         claims_table: the claims check as a table.
+        claims_rules: each claim against every variant of the quintic baseline that ran.
+        claims_detail: per reading, the claims per joint beside the paper's Tables 2/3.
+        claims_summary: which reading, if any, reproduces the paper, in one paragraph.
         runs: runs, OK runs and runs in the comparison per planner.
         sd_tables: Table 2/3 layout, one table per SD metric.
         paired_tables: the paired statistics, one table per SD metric.
         quality: the tracking table and the smoothness and jerk-cost table.
         ablation: Table 4 layout, or None when no ablation ran.
+        table4: the paper's Table 4 beside this run's ablation.
         execution: executed-motion tables (one a validation source).
         excluded: the runs excluded from each run set.
         failures: runs not OK.
@@ -69,11 +81,15 @@ class ReportContent:
     comparisons: Comparisons
     claims: list[ClaimResult]
     claims_table: Table
+    claims_rules: Table
+    claims_detail: list[Table]
+    claims_summary: str
     runs: Table
     sd_tables: list[Table]
     paired_tables: list[Table]
     quality: list[Table]
     ablation: Table | None
+    table4: Table
     execution: list[Table]
     excluded: list[Table]
     failures: Table
@@ -125,7 +141,7 @@ def build_content(
     run_set = build_run_set(data)
     exec_sets = {source: build_run_set(data, source=source) for source in data.sources}
     comparisons = compare_planners(run_set)
-    claims = check_claims(comparisons)
+    claims = check_claims(run_set, exec_sets)
     versions = sorted(data.experiment["versions"].items())
     excluded = [excluded_table(run_set)]
     excluded += [excluded_table(s, f"table-excluded-{src}") for src, s in exec_sets.items()]
@@ -137,12 +153,16 @@ def build_content(
         exec_sets=exec_sets,
         comparisons=comparisons,
         claims=claims,
-        claims_table=claims_table(claims, comparisons),
+        claims_table=claims_table(claims),
+        claims_rules=rules_table(claims),
+        claims_detail=detail_tables(claims),
+        claims_summary=reproduction_summary(claims),
         runs=runs_table(data, run_set),
         sd_tables=sd_tables(comparisons, units),
         paired_tables=[paired_table(comparisons, m) for m in SD_METRICS],
         quality=quality_tables(run_set, units),
         ablation=ablation_table(data, units),
+        table4=table4_table(data, reward_curves_by_label(store, data)),
         execution=execution_tables(exec_sets, units),
         excluded=excluded,
         failures=failures_table(data),

@@ -59,8 +59,12 @@ def ablation_of(planner: str, params: dict[str, Any]) -> str | None:
 
 def run_label(planner: str, params: dict[str, Any]) -> str:
     """The display label of a run: the planner name, or ``NAME[ABLATION]`` for an ablation
-    variant that shares its planner name with the full method."""
+    variant that shares its planner name with the full method. The full reward's own ablation
+    planner (``ppo-ablation-full``, what ``--ablation`` runs in place of ``ppo``) is the method
+    itself and is labelled ``ppo``."""
     ablation = ablation_of(planner, params)
+    if planner == ABLATION_PREFIX + FULL_ABLATION:
+        return PAPER_PLANNER
     if ablation is None or ablation == FULL_ABLATION or planner.startswith(ABLATION_PREFIX):
         return planner
     return f"{planner}[{ablation}]"
@@ -156,10 +160,7 @@ def load_report_data(store: ResultsStore, experiment_id: int | None = None) -> R
     pairs = list(zip(runs["planner"], runs["params"], strict=True))
     ablations = [ablation_of(p, d) for p, d in pairs]
     runs["label"] = [run_label(p, d) for p, d in pairs]
-    runs["variant"] = [
-        a is not None and (a != FULL_ABLATION or p.startswith(ABLATION_PREFIX))
-        for a, (p, _d) in zip(ablations, pairs, strict=True)
-    ]
+    runs["variant"] = [a is not None and a != FULL_ABLATION for a in ablations]
     runs["ablation"] = pd.Series(ablations, index=runs.index, dtype=object)
     metrics = store.metrics(eid, source=None)
     metrics["label"] = metrics["run_id"].map(dict(zip(runs["id"], runs["label"], strict=True)))

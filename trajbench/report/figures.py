@@ -385,7 +385,7 @@ def change_figure(comparisons: Comparisons) -> ReportFigure:
     return drawn("fig-change", title, caption, fig)
 
 
-def _reward_curves(store: ResultsStore, data: ReportData) -> dict[str, list[np.ndarray]]:
+def reward_curves_by_label(store: ResultsStore, data: ReportData) -> dict[str, list[np.ndarray]]:
     """Per label of a PPO planner, the episode-reward curve of each run that stored one."""
     runs = data.runs[
         (data.runs["planner"] == PAPER_PLANNER)
@@ -412,7 +412,7 @@ def _reward_curves(store: ResultsStore, data: ReportData) -> dict[str, list[np.n
 def reward_figure(store: ResultsStore, data: ReportData) -> ReportFigure:
     """PPO episode rewards against episode, every run thin and their mean bold (Fig. 8)."""
     title = "PPO training: episode reward (paper Fig. 8)"
-    curves = _reward_curves(store, data)
+    curves = reward_curves_by_label(store, data)
     if not curves:
         return AbsentFigure("fig-reward", title, "no PPO runs with a stored reward curve")
     caption = (

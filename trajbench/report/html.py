@@ -141,7 +141,10 @@ def render_html(content: ReportContent) -> str:
         f" Compared against: {escape(PAPER_CITATION)}.</p>",
         f'<p id="run-set">{escape(content.run_set.describe())}</p>',
         '<section id="claims"><h2>Claims check</h2>',
+        f'<p id="claims-summary">{escape(content.claims_summary)}</p>',
         table_html(content.claims_table),
+        table_html(content.claims_rules),
+        *(table_html(t, fold=True) for t in content.claims_detail),
         "</section>",
         '<section id="runs"><h2>Runs</h2>',
         table_html(content.runs),
@@ -166,6 +169,7 @@ def render_html(content: ReportContent) -> str:
         if content.ablation
         else '<p class="absent">No ablation runs in this experiment'
         " (<code>trajbench run --planners ppo --ablation</code>).</p>",
+        table_html(content.table4),
         "</section>",
         '<section id="training"><h2>PPO training (paper Fig. 8)</h2>',
         _figures(content, ["fig-reward"]),

@@ -24,8 +24,13 @@ def render_markdown(content: ReportContent) -> str:
         "",
         "## Claims check",
         "",
+        content.claims_summary,
+        "",
         content.claims_table.to_markdown(),
         "",
+        content.claims_rules.to_markdown(),
+        "",
+        *(line for t in content.claims_detail for line in (t.to_markdown(), "")),
         "## Runs",
         "",
         content.runs.to_markdown(),
@@ -40,8 +45,10 @@ def render_markdown(content: ReportContent) -> str:
     out += ["", "## Tracking, smoothness and jerk cost"]
     for table in content.quality:
         out += ["", table.to_markdown()]
+    out += ["", "## Reward ablation (paper Table 4)"]
     if content.ablation is not None:
-        out += ["", "## Reward ablation (paper Table 4)", "", content.ablation.to_markdown()]
+        out += ["", content.ablation.to_markdown()]
+    out += ["", content.table4.to_markdown()]
     for table in content.execution:
         out += ["", table.to_markdown()]
     out += ["", "## Failures and excluded runs", "", content.failures.to_markdown()]

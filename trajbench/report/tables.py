@@ -16,7 +16,16 @@ import pandas as pd
 
 from trajbench.metrics.catalogue import CATALOGUE, RAD_TO_DEG, UNITS, check_units
 from trajbench.report.data import BASELINE_PLANNER, JOINTS, OK_STATUS, ReportData
-from trajbench.report.paper import PAPER_CITATION, PER_JOINT_NOTE, headline
+from trajbench.report.paper import (
+    PAPER_CITATION,
+    TABLE_4,
+    TABLE_4_DECIMALS,
+    AblationStage,
+    headline,
+    printed,
+    table_mean_change_pct,
+    table_value,
+)
 from trajbench.report.runset import (
     MEAN_OF_JOINTS,
     PairedComparison,
@@ -25,6 +34,7 @@ from trajbench.report.runset import (
     paired_comparison,
 )
 from trajbench.report.stats import ALPHA, BOOTSTRAP_SEED, CONFIDENCE, N_RESAMPLES, ChangeSummary
+from trajbench.validate.drive import ROW_PREFIX, settings_of_rows
 
 __all__ = ["RAD_TO_DEG", "SD_METRICS", "UNITS", "Table"]
 
@@ -260,7 +270,11 @@ def sd_tables(comparisons: Comparisons, units: str = DEFAULT_UNITS) -> list[Tabl
             rows.append((cells[0], str(n_trials), *cells[1:], *tail))
         claim = headline(metric)
         paper_avg = paper_pct(claim.change_pct) if claim else "not stated"
-        rows.append(("paper: ppo vs quintic", DASH, *(["n/a"] * len(JOINTS)), paper_avg, DASH))
+        rows.append(("paper, ppo (Table 2)", DASH,
+                     *(fmt(v * scale) for v in table_value(2, metric)), paper_avg,
+                     fmt_pct(table_mean_change_pct(metric))))  # fmt: skip
+        rows.append(("paper, quintic (Table 3)", DASH,
+                     *(fmt(v * scale) for v in table_value(3, metric)), DASH, DASH))  # fmt: skip
         note = (
             f"Mean ± SD over the trials of the run set [{unit}] (a trial's value is the mean over"
             f" its seeds); in brackets the mean of the per-trial % changes against {base}; last"
@@ -269,8 +283,11 @@ def sd_tables(comparisons: Comparisons, units: str = DEFAULT_UNITS) -> list[Tabl
         )
         if base not in run_set.labels:
             note += f" No {base} runs in the comparison: no % changes."
-        if metric == SD_METRICS[-1]:
-            note += f" Last rows: {PAPER_CITATION}. {PER_JOINT_NOTE}"
+        note += (
+            f" Last two rows: the paper's Tables 2 and 3 ({PAPER_CITATION}) in the report's"
+            " units; in the mean-of-joints columns the average change the paper's text states"
+            " and the one its Tables 2/3 give."
+        )
         tables.append(
             Table(
                 title=f"{spec.label} per joint [{unit}]",
@@ -284,7 +301,7 @@ def sd_tables(comparisons: Comparisons, units: str = DEFAULT_UNITS) -> list[Tabl
                 rows=tuple(rows),
                 note=note,
                 id=f"table-{metric}",
-                row_classes=(*([""] * (len(rows) - 1)), "paper"),
+                row_classes=(*([""] * (len(rows) - 2)), "paper", "paper"),
             )
         )
     return tables
@@ -462,8 +479,97 @@ def ablation_table(data: ReportData, units: str = DEFAULT_UNITS) -> Table | None
         ),
         rows=tuple(rows),
         note=f"Mean ± SD over the trials of the ablation's own run set. {run_set.describe()}"
-        f" {metric_notes(JERK_RATIOS)} The paper's Table 4 values are not shown here.",
+        f" {metric_notes(JERK_RATIOS)} The paper's Table 4 beside it: the next table.",
         id="table-ablation",
+    )
+
+
+FINAL_REWARD_FRACTION = 0.1
+"""The share of a training curve's last episodes whose mean is its final reward (at least one
+episode): the paper's Table 4 gives a final average reward without saying over what."""
+
+
+def final_reward(curve: Sequence[float] | np.ndarray) -> float:
+    """The mean reward of a curve's last :data:`FINAL_REWARD_FRACTION` of episodes (NaN when
+    empty)."""
+    values = np.asarray(curve, dtype=float)
+    if values.size == 0:
+        return float("nan")
+    k = max(1, round(FINAL_REWARD_FRACTION * values.size))
+    return float(values[-k:].mean())
+
+
+def _label_of_stage(data: ReportData, labels: Sequence[str], stage: AblationStage) -> str | None:
+    """The label of a Table 4 stage's runs: its ablation planner's, or a ``ppo`` run with its
+    reward (``ablation`` parameter)."""
+    runs = data.runs[data.runs["label"].isin(list(labels))]
+    hits = runs.loc[(runs["planner"] == stage.planner) | (runs["ablation"] == stage.ablation),
+                    "label"]  # fmt: skip
+    return str(hits.iloc[0]) if len(hits) else None
+
+
+def table4_table(
+    data: ReportData, reward_curves: Mapping[str, Sequence[np.ndarray]] | None = None
+) -> Table:
+    """Table 4's four printed rows beside this run's reward ablation, in SI units.
+
+    Args:
+        data: the experiment.
+        reward_curves: per label, the episode-reward curve of each PPO training run (the
+            figures' curves); None or missing labels: no reward shown.
+    """
+    labels = data.ablation_labels
+    run_set = build_run_set(data, labels) if labels else None
+    executed = None
+    if labels and "mujoco" in data.sources:
+        executed = build_run_set(data, labels, source="mujoco")
+    curves = reward_curves or {}
+    rows = []
+    for stage in TABLE_4:
+        label = _label_of_stage(data, labels, stage) if labels else None
+        paper = (stage.stage, *(printed(getattr(stage, k), d) for k, d in TABLE_4_DECIMALS.items()))
+        if label is None or run_set is None:
+            rows.append((*paper, f"no {stage.ablation!r} runs", DASH, DASH, DASH, DASH, DASH))
+            continue
+        finals = np.array([final_reward(c) for c in curves.get(label, [])], dtype=float)
+        finals = finals[np.isfinite(finals)]
+        reward = mean_sd(float(finals.mean()), float(finals.std(ddof=1)) if finals.size > 1
+                         else float("nan")) if finals.size else DASH  # fmt: skip
+        ours = [
+            value_cell(run_set, label, "std_jerk", "3", "rad"),
+            value_cell(run_set, label, "rmse_reference", "all", "rad"),
+            value_cell(run_set, label, "rmse_keypoints", "all", "rad"),
+            value_cell(executed, label, "exec_rms_err", "all", "rad") if executed else DASH,
+        ]
+        rows.append((*paper, label, reward, *ours))
+    note = (
+        f"Left: the paper's Table 4 as printed ({PAPER_CITATION}); its reward is on its own scale"
+        " (the constants of its reward are not given), so only the order of the stages compares."
+        " Right: this run's ablation, mean ± SD over the trials of the ablation's run set, in SI"
+        " units; final reward: per PPO training run the mean episode reward of its last"
+        f" {FINAL_REWARD_FRACTION:.0%} of episodes, mean ± SD over the runs. The paper's"
+        " 'tracking error' is read two ways: RMSE of the plan to its reference Q_ref (what eq. 8"
+        " tracks), and the executed tracking RMS on the MuJoCo model (when validated)."
+    )
+    if not labels:
+        note += " No ablation ran here (trajbench run --planners ppo --ablation)."
+    return Table(
+        title="Table 4: the paper's reward ablation beside this run's",
+        columns=(
+            "Table 4 stage",
+            "paper: final reward",
+            "paper: jerk SD J3 [rad/s^3]",
+            "paper: tracking RMSE [rad]",
+            "our run",
+            "our final reward",
+            "our jerk SD J3 [rad/s^3]",
+            "our RMSE to Q_ref [rad]",
+            "our keypoint RMSE [rad]",
+            "our executed RMS error (mujoco) [rad]",
+        ),
+        rows=tuple(rows),
+        note=note,
+        id="table-table4",
     )
 
 
@@ -512,6 +618,38 @@ def _exec_rows(run_set: RunSet, names: Sequence[str], units: str) -> tuple[tuple
     return tuple(rows)
 
 
+def drive_note(run_set: RunSet) -> str:
+    """One sentence on the drive settings the run set's executions were replayed with: the shared
+    values, or which settings differ between runs (empty when none were recorded)."""
+    values = run_set.values
+    if values.empty:
+        return ""
+    names = sorted({str(k[1]) for k in values.index if str(k[1]).startswith(ROW_PREFIX)})
+    if not names:
+        return ""
+    shared: dict[str, float] = {}
+    differ = []
+    for name in names:
+        v = values[values.index.get_level_values("metric") == name].to_numpy(float)
+        if np.ptp(v) <= 1e-12 * max(1.0, float(np.abs(v).max())):
+            shared[name] = float(v[0])
+        else:
+            spec = CATALOGUE[name]
+            unit = "" if spec.unit == "1" else f" {spec.unit}"
+            differ.append(f"{spec.label.removeprefix('drive: ')} {v.min():g}..{v.max():g}{unit}")
+    if differ:
+        return (
+            "Warning: the executions were replayed with different drive settings ("
+            + "; ".join(differ)
+            + "), so the planners' executed metrics are not comparable."
+        )
+    settings = settings_of_rows(shared)
+    if settings is None:
+        return ""
+    default = " (the model's default)" if settings.is_default else ""
+    return f"Drive of every execution{default}: {settings.describe()}."
+
+
 def execution_tables(exec_sets: Mapping[str, RunSet], units: str = DEFAULT_UNITS) -> list[Table]:
     """Executed motion per source (``mujoco``, ``link``): the tracking error per joint, then every
     other metric, mean ± SD over the source's run set."""
@@ -519,7 +657,10 @@ def execution_tables(exec_sets: Mapping[str, RunSet], units: str = DEFAULT_UNITS
     columns = ("planner", "metric", "J1", "J2", "J3", "J4", "all")
     for source, run_set in exec_sets.items():
         names = sorted({str(k[1]) for k in run_set.values.index})
+        names = [n for n in names if not n.startswith(ROW_PREFIX)]
         note = f"Mean ± SD over the trials of this source's run set. {_set_note(run_set)}"
+        if drive_note(run_set):
+            note += f" {drive_note(run_set)}"
         tables.append(
             Table(
                 title=f"Executed tracking error ({source})",
