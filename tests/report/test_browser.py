@@ -66,6 +66,12 @@ EXPECTED_FIGURES = (
 
 EXPECTED_TABLES = (
     "table-claims",
+    "table-claims-rules",
+    "table-claims-r1-plan",
+    "table-claims-r2-mujoco",
+    "table-claims-r3-mujoco",
+    "claims-summary",
+    "table-table4",
     "table-runs",
     "table-paired-std_jerk",
     "table-tracking",

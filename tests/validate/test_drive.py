@@ -12,6 +12,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from tests.report.fakes import build_fake_db
 from trajbench.errors import InputError
 from trajbench.registry import make
+from trajbench.report.content import build_content
 from trajbench.robot import load_profile
 from trajbench.store import ResultsStore
 from trajbench.types import Keypoints, Trajectory
@@ -131,6 +132,13 @@ def test_validation_stores_the_drive_it_ran(tmp_path: Path) -> None:
     assert {settings_of_rows(r) for r in by_run} == {drive}
     xml = next(tmp_path.glob("*_pneumatic.xml")).read_text()
     assert 'dynprm="0.05"' in xml, "the written model holds the valve that ran"
+    with ResultsStore(db) as store:
+        note = build_content(store).execution[0].note
+    assert "Drive of every execution: valve lag 50 ms" in note and "PID bandwidth 5 Hz" in note
+    validate_results(db, planners=["quintic"], render=False, progress=False)  # default drive
+    with ResultsStore(db) as store:
+        note = build_content(store).execution[0].note
+    assert "replayed with different drive settings (PID bandwidth 5..8 Hz" in note, note
     with pytest.raises(InputError, match="not to --mode servo"):
         validate_results(db, drive=drive, mode="servo", progress=False)
 

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trajbench.errors import InputError
+from trajbench.metrics.catalogue import CATALOGUE
 from trajbench.report.data import BASELINE_PLANNER, JOINTS, PAPER_PLANNER
 from trajbench.report.paper import (
     HEADLINE_CLAIMS,
@@ -153,6 +155,14 @@ class ClaimResult:
     rules: tuple[tuple[str, PairedComparison], ...]
     verdict: str
     verdict_tables: str
+
+    def __post_init__(self) -> None:
+        for name in ("ours_ppo", "ours_baseline"):
+            arr = np.asarray(getattr(self, name), dtype=float).copy()
+            if arr.shape != (len(JOINTS),):
+                raise InputError(f"{name} must have shape (4,), got {arr.shape}", field=name)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
 
     @property
     def mean(self) -> ChangeSummary | None:
@@ -395,8 +405,6 @@ def _printed(value: float) -> str:
 
 
 def _si_unit(metric: str) -> str:
-    from trajbench.metrics.catalogue import CATALOGUE
-
     return CATALOGUE[metric].unit
 
 

@@ -128,18 +128,18 @@ def sweep_point(
     flat = [(label, r) for runs in by_trial.values() for label, rs in runs.items() for r in rs]
     faults = sum(not r.ok for _label, r in flat)
 
-    def per_label(value: Callable[[ReplayResult], float], reduce: str) -> dict[str, float]:
+    def per_label(
+        value: Callable[[ReplayResult], float], reduce: Callable[[list[float]], float]
+    ) -> dict[str, float]:
         out = {}
         for label in (planner, baseline):
             vals = [value(r) for lab, r in flat if lab == label and r.ok]
-            out[label] = float(np.max(vals) if reduce == "max" else np.mean(vals)) if vals else \
-                float("nan")  # fmt: skip
+            out[label] = float(reduce(vals)) if vals else float("nan")
         return out
 
-    duration = {id(r): r.planned.duration for _l, r in flat}
-    rms = per_label(lambda r: float(np.rad2deg(r.totals["rms_err"])), "mean")
-    top = per_label(lambda r: float(np.rad2deg(r.totals["max_err"])), "max")
-    sat = per_label(lambda r: r.totals["saturated_time"] / max(duration[id(r)], 1e-9), "mean")
+    rms = per_label(lambda r: float(np.rad2deg(r.totals["rms_err"])), np.mean)
+    top = per_label(lambda r: float(np.rad2deg(r.totals["max_err"])), np.max)
+    sat = per_label(lambda r: r.totals["saturated_time"] / r.planned.duration, np.mean)
     trials = sorted(t for t, runs in by_trial.items()
                     if all(runs[lab] and all(r.ok for r in runs[lab]) for lab in runs))  # fmt: skip
     changes = {}
