@@ -7,7 +7,6 @@ file, field and value; nothing written), 130 interrupted.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,8 +15,10 @@ import click
 from trajbench import __version__
 from trajbench.cli_support import (
     dataset_options,
+    echo_warnings,
     execution_options,
     executor_options,
+    exit_if_failed,
     experiment_option,
     handle_errors,
     progress_option,
@@ -33,14 +34,12 @@ from trajbench.validate.link.cli import robot as robot_command
 if TYPE_CHECKING:
     from trajbench.validate.drive import DriveSettings
 
-EXIT_FAILED_CHECK = 1
-"""Exit code of ``trajbench validate`` when a run could not be validated."""
-
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="trajbench")
 def main() -> None:
     """Plan, score, replay and compare rehabilitation-robot trajectories."""
+    echo_warnings()
 
 
 @main.command()
@@ -126,17 +125,16 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         planner_opts: tuple[str, ...]) -> None:  # fmt: skip
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
-    from trajbench.metrics.catalogue import check_units
-
-    check_units(units)
-    drive = _drive_settings(drive_opts, validate_with, mode)
     from trajbench.executors import make_executor
     from trajbench.experiment import ExperimentConfig, with_ablation
+    from trajbench.metrics.catalogue import check_units
     from trajbench.planner_options import parse_planner_options
     from trajbench.registry import PPO_ABLATIONS
     from trajbench.runner import run_experiment
     from trajbench.summary import markdown_summary, summarize, text_table
 
+    check_units(units)
+    drive = _drive_settings(drive_opts, validate_with, mode)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
     kwargs = parse_planner_options(planner_opts, selected)
@@ -163,6 +161,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         progress=progress,
         resume=resume,
     )
+    unvalidated = None
     if validate_with != "none":
         from trajbench.validate.results import describe, validate_results
 
@@ -179,6 +178,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
             drive=drive,
         )
         click.echo(describe(summary), err=True)
+        unvalidated = summary
     for notice in outcome.notices:
         click.echo(f"warning: {notice}", err=True)
     result = summarize(outcome.db_path, outcome.experiment_id, units)
@@ -192,6 +192,9 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
 
         path = write_report(outcome.db_path, out_dir, outcome.experiment_id, units=units)
         click.echo(f"report: {path}")
+    if unvalidated is not None:  # the results are stored; the exit code says what is missing
+        exit_if_failed(len(unvalidated.failed), unvalidated.attempted,
+                       f"runs could not be validated on {unvalidated.source}")  # fmt: skip
 
 
 def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSettings | None:
@@ -304,6 +307,8 @@ def sweep(config_file: str, out_dir: str, executor: str, workers: int, ray_addre
     text = report(config, results)
     (Path(out_dir) / "sweep.txt").write_text(text + "\n", encoding="utf-8")
     click.echo(text)
+    empty = [r for r in results if r.n == 0]
+    exit_if_failed(len(empty), len(results), "sweep points have no run with a result")
 
 
 @main.command()
@@ -370,13 +375,8 @@ def validate(
         from trajbench.report import write_report
 
         click.echo(f"report: {write_report(db, db.parent, summary.experiment_id, units=units)}")
-    if summary.failed:
-        click.echo(
-            f"trajbench: {len(summary.failed)} of {summary.attempted} runs could not be"
-            f" validated on {summary.source}",
-            err=True,
-        )
-        sys.exit(EXIT_FAILED_CHECK)
+    exit_if_failed(len(summary.failed), summary.attempted,
+                   f"runs could not be validated on {summary.source}")  # fmt: skip
 
 
 @main.command(name="train-ppo")

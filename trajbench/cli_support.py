@@ -10,6 +10,7 @@ file, field and value; nothing written), 130 interrupted.
 from __future__ import annotations
 
 import functools
+import logging
 import os
 import sqlite3
 import sys
@@ -26,6 +27,26 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130
+
+
+class WarningEcho(logging.Handler):
+    """Warnings of trajbench's modules as the commands print them: one line on stderr,
+    ``trajbench: warning: ...`` (instead of Python's bare last-resort output)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        """Print one record."""
+        try:
+            click.echo(f"trajbench: warning: {' '.join(record.getMessage().split())}", err=True)
+        except Exception:
+            self.handleError(record)
+
+
+def echo_warnings() -> None:
+    """Print the ``trajbench`` loggers' warnings as :class:`WarningEcho` lines (once)."""
+    logger = logging.getLogger("trajbench")
+    if not any(isinstance(h, WarningEcho) for h in logger.handlers):
+        handler = WarningEcho(level=logging.WARNING)
+        logger.addHandler(handler)
 
 
 def _fail(message: str, code: int) -> None:
@@ -52,6 +73,19 @@ def handle_errors(fn: F) -> F:
             _fail("interrupted", EXIT_INTERRUPTED)
 
     return wrapper  # type: ignore[return-value]
+
+
+EXIT_FAILED = 1
+"""Exit code of a command some of whose items could not be done (runs not validated, sweep
+points without a result) or of a failed check."""
+
+
+def exit_if_failed(failed: int, total: int, what: str) -> None:
+    """Exit with :data:`EXIT_FAILED` and a count on stderr when ``failed`` of ``total`` items
+    could not be done (``what`` says what, e.g. "runs could not be validated on mujoco")."""
+    if failed:
+        click.echo(f"trajbench: {failed} of {total} {what}", err=True)
+        sys.exit(EXIT_FAILED)
 
 
 def write_output(path: str | Path, text: str) -> Path:

@@ -36,6 +36,9 @@ the margin is for a loaded 2-core machine)."""
 START_TIMEOUT_S = 60.0
 """How long a subprocess may take to reach the state a test waits for [s]."""
 
+RAY_REAP_S = 120.0
+"""How long Ray's own processes may outlive a killed driver [s] (measured: about 60 s)."""
+
 
 def invoke(*args: str) -> tuple[int, str]:
     result = CliRunner().invoke(main, list(args))
@@ -400,3 +403,47 @@ def test_the_summary_after_resume_counts_every_run(tmp_path: Path) -> None:
 def test_store_errors_are_input_errors(tmp_path: Path) -> None:
     with ResultsStore(tmp_path / "r.sqlite") as store, pytest.raises(InputError, match="reserved"):
         store.add_execution(1, "plan", [])
+
+
+def test_run_with_a_validation_that_fails_exits_1_with_a_count(tmp_path: Path) -> None:
+    """`run --validate link` against no robot: the plans are stored, the exit code says that
+    the validation could not be done, with a count."""
+    key = tmp_path / "link.key"
+    assert invoke("robot", "keygen", str(key))[0] == 0
+    code, err = invoke(*Q, "--validate", "link", "--link", "udp://127.0.0.1:9", "--key-file",
+                       str(key), "--out", str(tmp_path / "o"))  # fmt: skip
+    assert code == 1, err
+    assert "5 of 5 runs could not be validated on link" in err, err
+    with ResultsStore(tmp_path / "o" / "results.sqlite") as store:
+        assert len(store.runs(store.latest_experiment())) == 5, "the plans are kept"
+
+
+def test_a_sweep_with_points_without_a_result_exits_1_with_a_count(tmp_path: Path) -> None:
+    """The plans toppra retimes have no jerk-cost optimum: an objective no run can give."""
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('name = "s"\nplanner = "toppra"\nsubjects = ["DEMO01"]\n'
+                     'objective = "jerk_cost_ratio"\nobjective_joint = "all"\n'
+                     '[space]\nhold_duration = [false]\n')  # fmt: skip
+    code, err = invoke("sweep", str(sweep), "--out", str(tmp_path / "o"), "--no-progress")
+    assert code == 1, err
+    assert "1 of 1 sweep points have no run with a result" in err, err
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ray_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
+    """Ray's processes (its GCS, raylet, agents and task workers) end once the driver is killed:
+    Ray's reaper notices the driver's death; measured here within about a minute."""
+    pytest.importorskip("ray")
+    proc = _start_blocking_run(tmp_path / "res", "--executor", "ray", "--workers", "2")
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline and len(_children(proc.pid)) < 4:
+        time.sleep(0.5)  # Ray's head processes and its task workers
+    family = _children(proc.pid)
+    assert len(family) >= 4, f"Ray did not start its processes: {family}"
+    proc.kill()
+    proc.communicate(timeout=10)
+    deadline = time.monotonic() + RAY_REAP_S
+    while time.monotonic() < deadline and any(_alive(p) for p in family):
+        time.sleep(1.0)
+    assert not [p for p in family if _alive(p)], "Ray's processes outlived their driver"
