@@ -3,7 +3,7 @@ checked against the planner's own parameters before anything runs.
 
 ``VALUE`` is read as a TOML value (``true``, ``2``, ``0.5``, ``"text"``, ``[1, 2]``); anything
 that is not one is taken as a plain string (``quintic.velocity_rule=zero``). A dotted ``KEY``
-(``ppo.reward.w_jerk=2``) sets a nested argument, as in a sweep file's ``[space]``; the planner
+(``ppo.paper_reward.lam=0.2``) sets a nested argument, as in a sweep file's ``[space]``; the planner
 checks what is inside when it is constructed.
 """
 

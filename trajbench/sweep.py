@@ -13,8 +13,8 @@ A sweep file (TOML) names one planner, the data, the parameter space and the obj
     search = "grid"               # or "random" (then: samples = N, seed = S)
 
     [space]                       # dotted names become nested planner arguments
-    "reward.w_smooth" = [0.5, 1.0, 2.0]          # grid: values; random: a list is a choice
-    "reward.w_jerk" = { low = 0.1, high = 10.0, log = true }   # random only: a range
+    "paper_reward.w_smooth" = [0.5, 1.0, 2.0]    # grid: values; random: a list is a choice
+    "paper_reward.lam" = { low = 0.01, high = 1.0, log = true }   # random only: a range
 
     [fixed]                       # planner arguments every point shares
     profile = "quick"

@@ -349,9 +349,13 @@ class PPOConfig:
 
     @property
     def keypoint_tolerance(self) -> float:
-        """The keypoint accuracy the reward aims for [rad]: δ₁ (paper) or ε₁ (reconstructed)."""
+        """The keypoint accuracy the reward rewards [rad].
+
+        ``paper``: δ₂, the edge of eq. 11's rewarded zones (the Gaussian zone up to δ₁, the
+        constant γ₂ up to δ₂; beyond δ₂ the quadratic penalty). ``reconstructed``: ε₁.
+        """
         if self.variant == "paper":
-            return self.paper_reward.delta1
+            return self.paper_reward.delta2
         return self.reward.key_hit_tol
 
     def to_dict(self) -> dict[str, Any]:

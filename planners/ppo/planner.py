@@ -107,6 +107,7 @@ class PPOPlanner(Planner):
             raise InputError(f"expected a PPOConfig, got {type(config).__name__}", field="config")
         elif variant is not None:
             config = with_variant(config, variant)
+        _check_reward_kind(config.variant, reward, paper_reward)
         if reward:
             config = replace(config, reward=_changed(config.reward, reward, "reward"))
         if paper_reward:
@@ -178,3 +179,30 @@ class PPOPlanner(Planner):
             elapsed = sum(r.train_time_s for r in trained.runs) + time.perf_counter() - start
             results.append(self._check_output(output, kp, limits, elapsed))
         return results
+
+
+def _check_reward_kind(
+    variant: str, reward: Mapping[str, float] | None, paper_reward: Mapping[str, float] | None
+) -> None:
+    """Refuse reward settings that ``variant`` would ignore (``reward`` sets the reconstructed
+    reward, ``paper_reward`` the printed one).
+
+    Raises:
+        InputError: naming the option, the variant and the option that applies.
+    """
+    if reward and variant == "paper":
+        name = next(iter(reward))
+        raise InputError(
+            "sets the reconstructed reward, which variant 'paper' does not use: set "
+            "paper_reward (the printed reward's constants) or variant='reconstructed'",
+            field=f"reward.{name}",
+            value=reward[name],
+        )
+    if paper_reward and variant == "reconstructed":
+        name = next(iter(paper_reward))
+        raise InputError(
+            "sets the printed reward, which variant 'reconstructed' does not use: set reward "
+            "or variant='paper'",
+            field=f"paper_reward.{name}",
+            value=paper_reward[name],
+        )

@@ -56,7 +56,13 @@ def test_ablation_needs_ppo() -> None:
 
 def test_reward_overrides_reach_the_config() -> None:
     pytest.importorskip("stable_baselines3")
-    planner = registry.make("ppo", reward={"w_jerk": 2.5})
+    planner = registry.make("ppo", variant="reconstructed", reward={"w_jerk": 2.5})
     assert planner.config.reward.w_jerk == 2.5
+    assert registry.make("ppo", paper_reward={"lam": 0.2}).config.paper_reward.lam == 0.2
+    with pytest.raises(InputError, match="variant 'paper' does not use") as info:
+        registry.make("ppo", reward={"w_jerk": 2.5})
+    assert info.value.field == "reward.w_jerk"
+    with pytest.raises(InputError, match="variant 'reconstructed' does not use"):
+        registry.make("ppo", variant="reconstructed", paper_reward={"lam": 0.2})
     with pytest.raises(InputError, match="unknown reward fields"):
-        registry.make("ppo", reward={"w_bogus": 1.0})
+        registry.make("ppo", variant="reconstructed", reward={"w_bogus": 1.0})

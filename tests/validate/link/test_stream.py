@@ -89,7 +89,9 @@ def test_rows_are_the_replays_plus_link_statistics(plan, lockstep_run) -> None:
     result = lockstep_run[0]
     ref = replay(plan, ExoModel())
     exec_names = {(j, n) for j, n, _ in result.rows() if n.startswith("exec_")}
-    assert exec_names == {(j, n) for j, n, _ in ref.rows()}
+    # The drive settings are the MuJoCo replay's own: over the link the robot's drive is its own.
+    assert exec_names == {(j, n) for j, n, _ in ref.rows() if not n.startswith("exec_drive_")}
+    assert not any(n.startswith("exec_drive_") for _, n, _ in result.rows())
     link = {n: v for j, n, v in result.rows() if n.startswith("link_")}
     for name in ("link_sent", "link_acked", "link_lost", "link_late", "link_rtt_p50_ms",
                  "link_rtt_p99_ms", "link_jitter_ms", "link_rejected"):  # fmt: skip
