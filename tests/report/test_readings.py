@@ -252,3 +252,24 @@ def test_a_reading_that_reproduces_is_named(tmp_path: Path) -> None:
     )
     assert by[("R1", "std_q")].direction == "no clear change"
     assert by[("R3", "std_q")].learning is None, "no spline ran: nothing to say on the learning"
+
+
+def test_the_learning_is_measured_against_the_reference_ppo_corrected() -> None:
+    rest = {"config": {"variant": "paper", "env": {"rest_ends": True}}}
+    cubic = {"config": {"variant": "reconstructed", "env": {"rest_ends": False}}}
+    assert check.learning_reference([rest, rest]) == "quintic-c4"
+    assert check.learning_reference([cubic]) == "spline"
+    assert check.learning_reference([rest, cubic]) == "spline", "mixed runs: the cubic default"
+    assert check.learning_reference([{}]) == "spline", "a policy stored before the variants"
+    assert check.learning_reference([]) == "spline"
+
+
+def test_the_claims_table_names_the_learning_reference(tmp_path: Path) -> None:
+    db = build_synthetic_db(tmp_path)
+    with ResultsStore(db) as store:
+        data = load_report_data(store)
+        results = check.check_claims(build_run_set(data), reference="quintic")
+    table = check.claims_table(results)
+    assert "learning: ppo vs quintic [%] [interval]" in table.columns
+    assert all(r.learning_reference == "quintic" for r in results)
+    assert results[0].learning is not None and results[0].learning.mean is not None

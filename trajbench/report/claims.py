@@ -19,15 +19,16 @@ A reduction claim is *held* when the whole interval lies at or below the paper's
 held* when the whole interval lies above it, *undecided* when the interval contains it, and *not
 measured* without a common trial (or without the reading's source). Each claim is checked
 against the text's figure and against the one its own Tables 2/3 give (they differ for the jerk:
--70.65 % against -72.3 %). Beside it: ``ppo`` against its own spline reference (what the learning
+-70.65 % against -72.3 %). Beside it: ``ppo`` against its own reference (what the learning
 adds), and ``ppo`` against every variant of the quintic baseline that ran (the paper does not
 state the rule).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -55,8 +56,20 @@ INCREASE = "rise"
 NO_CLEAR_CHANGE = "no clear change"
 
 LEARNING_REFERENCE = "spline"
-"""The reference ``ppo`` corrects (Q_ref, the clamped cubic spline): ``ppo`` against it is what
-the learning itself adds."""
+"""The reference the reconstructed ``ppo`` corrects (Q_ref, the clamped cubic spline): ``ppo``
+against it is what the learning itself adds."""
+
+REST_END_REFERENCE = "quintic-c4"
+"""The planner whose plan is the printed method's reference (eq. 14: the quintic spline through
+the keypoints at rest at both ends, the same curve as ``quintic-c4``)."""
+
+
+def learning_reference(runs_params: Iterable[Mapping[str, Any]]) -> str:
+    """The planner whose plan ``ppo`` corrected, from the stored parameters of its runs:
+    :data:`REST_END_REFERENCE` when every run had eq. 14's rest ends, else
+    :data:`LEARNING_REFERENCE`."""
+    rest = [bool(p.get("config", {}).get("env", {}).get("rest_ends", False)) for p in runs_params]
+    return REST_END_REFERENCE if rest and all(rest) else LEARNING_REFERENCE
 
 BASELINE_RULES: tuple[str, ...] = (BASELINE_PLANNER, "quintic-rest", "quintic-c4")
 """The variants of the paper's fifth-order polynomial baseline (``docs/planners.md``): the slope
@@ -139,7 +152,8 @@ class ClaimResult:
         ours_ppo: ``ppo``'s mean over the run set's trials per joint (SI units), shape (4,).
         ours_baseline: ``quintic``'s, shape (4,).
         change: ``ppo`` against ``quintic``, paired per trial (None: not measured).
-        learning: ``ppo`` against its spline reference, paired (None: no spline runs).
+        learning: ``ppo`` against its own reference, paired (None: no runs of the reference).
+        learning_reference: the planner of that reference (``spline`` or ``quintic-c4``).
         rules: per variant of the quintic baseline that ran, ``ppo`` against it.
         verdict: against the text's figure.
         verdict_tables: against the figure of the printed Tables 2/3.
@@ -152,6 +166,7 @@ class ClaimResult:
     ours_baseline: np.ndarray
     change: PairedComparison | None
     learning: PairedComparison | None
+    learning_reference: str
     rules: tuple[tuple[str, PairedComparison], ...]
     verdict: str
     verdict_tables: str
@@ -252,13 +267,18 @@ def _compare(run_set: RunSet | None, metric: str, baseline: str) -> PairedCompar
     return c if c.mean is not None and c.mean.n else None
 
 
-def check_claims(plan: RunSet, executed: Mapping[str, RunSet] | None = None) -> list[ClaimResult]:
+def check_claims(
+    plan: RunSet,
+    executed: Mapping[str, RunSet] | None = None,
+    reference: str = LEARNING_REFERENCE,
+) -> list[ClaimResult]:
     """Every headline claim under every reading (R1 on the plan, R2 and R3 on each executed
     source), reading by reading.
 
     Args:
         plan: the planned motion's run set.
         executed: per executed source (``mujoco``, ``link``), its run set.
+        reference: the planner whose plan ``ppo`` corrected (:func:`learning_reference`).
     """
     results = []
     for rs in reading_sets(plan, executed or {}):
@@ -279,7 +299,8 @@ def check_claims(plan: RunSet, executed: Mapping[str, RunSet] | None = None) -> 
                     ours_ppo=_means(rs.run_set, PAPER_PLANNER, metric),
                     ours_baseline=_means(rs.run_set, BASELINE_PLANNER, metric),
                     change=change,
-                    learning=_compare(rs.run_set, metric, LEARNING_REFERENCE),
+                    learning=_compare(rs.run_set, metric, reference),
+                    learning_reference=reference,
                     rules=rules,
                     verdict=verdict(ci, claim.change_pct),
                     verdict_tables=verdict(ci, claim.tables_pct),
@@ -315,6 +336,7 @@ def _why_not_measured(rs: ReadingSet, metric: str) -> str:
 
 def claims_table(results: Sequence[ClaimResult]) -> Table:
     """The claims check as one table: a row per reading and claim."""
+    reference = results[0].learning_reference if results else LEARNING_REFERENCE
     rows = []
     for r in results:
         v, vt = r.verdict, r.verdict_tables
@@ -344,7 +366,7 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
         " Held: the whole interval at or below the paper's figure; not held: the whole interval"
         " above it; undecided: the interval contains it. Direction: the interval below 0 (fall),"
         " above 0 (rise) or across it. Learning: what the learning adds,"
-        f" {PAPER_PLANNER} against its own reference {LEARNING_REFERENCE} under the same"
+        f" {PAPER_PLANNER} against its own reference {reference} under the same"
         " reading. Values per joint: the tables below."
     )
     return Table(
@@ -358,7 +380,7 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
             f"{CONFIDENCE:.0%} interval [%]",
             "trials",
             "direction",
-            f"learning: {PAPER_PLANNER} vs {LEARNING_REFERENCE} [%] [interval]",
+            f"learning: {PAPER_PLANNER} vs {reference} [%] [interval]",
             "verdict (Tables 2/3)",
             "verdict (text)",
         ),

@@ -15,10 +15,11 @@ from trajbench.report.claims import (
     check_claims,
     claims_table,
     detail_tables,
+    learning_reference,
     reproduction_summary,
     rules_table,
 )
-from trajbench.report.data import ReportData, load_report_data
+from trajbench.report.data import PAPER_PLANNER, ReportData, load_report_data
 from trajbench.report.figures import ReportFigure, build_figures, reward_curves_by_label
 from trajbench.report.runset import RunSet, build_run_set
 from trajbench.report.tables import (
@@ -141,7 +142,8 @@ def build_content(
     run_set = build_run_set(data)
     exec_sets = {source: build_run_set(data, source=source) for source in data.sources}
     comparisons = compare_planners(run_set)
-    claims = check_claims(run_set, exec_sets)
+    ppo_runs = data.runs[data.runs["label"] == PAPER_PLANNER]
+    claims = check_claims(run_set, exec_sets, learning_reference(ppo_runs["params"]))
     versions = sorted(data.experiment["versions"].items())
     excluded = [excluded_table(run_set)]
     excluded += [excluded_table(s, f"table-excluded-{src}") for src, s in exec_sets.items()]
