@@ -71,6 +71,7 @@ def learning_reference(runs_params: Iterable[Mapping[str, Any]]) -> str:
     rest = [bool(p.get("config", {}).get("env", {}).get("rest_ends", False)) for p in runs_params]
     return REST_END_REFERENCE if rest and all(rest) else LEARNING_REFERENCE
 
+
 BASELINE_RULES: tuple[str, ...] = (BASELINE_PLANNER, "quintic-rest", "quintic-c4")
 """The variants of the paper's fifth-order polynomial baseline (``docs/planners.md``): the slope
 heuristic, at rest at every keypoint, and the C4 quintic spline (minimum-jerk interpolant)."""
