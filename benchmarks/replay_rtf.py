@@ -27,7 +27,7 @@ from trajbench.validate.mujoco_model import ExoModel
 from trajbench.validate.replay import replay
 
 TARGET_RTF = 50.0
-"""The issue's target real-time factor [-]."""
+"""The target real-time factor of the replay [-] (docs/validation.md)."""
 
 
 def drinking_like_plan(duration: float, n_keypoints: int = 20) -> Trajectory:
