@@ -66,3 +66,36 @@ def test_reward_overrides_reach_the_config() -> None:
         registry.make("ppo", variant="reconstructed", paper_reward={"lam": 0.2})
     with pytest.raises(InputError, match="unknown reward fields"):
         registry.make("ppo", variant="reconstructed", reward={"w_bogus": 1.0})
+
+
+def _run_with(tmp_path: Path, *options: str) -> tuple[object, Path]:
+    out = tmp_path / "out"
+    args = ["run", "--planners", "ppo", "--dataset", str(ONE_TRIAL), "--out", str(out),
+            "--no-progress", "--no-report"]  # fmt: skip
+    for option in options:
+        args += ["--planner-opt", option]
+    return CliRunner().invoke(main, args), out
+
+
+@pytest.mark.parametrize(
+    ("option", "field"),
+    [("ppo.reward.w_jerk=2", "reward.w_jerk"), ("ppo.variant=printed", "variant")],
+)
+def test_run_refuses_reward_settings_the_variant_ignores(
+    tmp_path: Path, option: str, field: str
+) -> None:
+    """A reward setting the chosen variant would ignore, or an unknown variant, is exit 2 with
+    the field named and nothing written."""
+    result, out = _run_with(tmp_path, option)
+    assert result.exit_code == 2, result.output
+    assert f"field {field}" in result.output
+    assert not out.exists(), "nothing written"
+
+
+def test_run_takes_the_reconstructed_rewards_weight_under_its_variant(tmp_path: Path) -> None:
+    result, out = _run_with(tmp_path, "ppo.variant=reconstructed", "ppo.reward.w_jerk=2")
+    assert result.exit_code == 0, result.output
+    with ResultsStore(out / "results.sqlite") as store:
+        runs = store.runs(store.latest_experiment())
+    assert '"variant": "reconstructed"' in runs.params_json.iloc[0]
+    assert '"w_jerk": 2' in runs.params_json.iloc[0]
