@@ -29,7 +29,7 @@ from trajbench.planners.ppo.callbacks import (
     EpisodeStepDecay,
     adapted_entropy_coefficient,
 )
-from trajbench.planners.ppo.config import EnvConfig, PPOHyperparameters
+from trajbench.planners.ppo.config import EnvConfig, PPOHyperparameters, with_variant
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
 from trajbench.planners.ppo.training import build_model
 from trajbench.registry import make
@@ -155,20 +155,42 @@ def test_profiles_and_ablations_build_configs() -> None:
     assert PPOConfig.from_dict(json.loads(json.dumps(paper.to_dict()))) == paper
 
 
+def _longer_run(variant: str) -> PPOConfig:
+    return with_variant(
+        PPOConfig(env=EnvConfig(substeps=4),
+                  ppo=PPOHyperparameters(n_steps=512, episodes=300, seeds=1)),
+        variant,
+    )  # fmt: skip
+
+
 @pytest.mark.slow
 def test_longer_training_raises_the_episode_reward_and_keeps_the_keypoints(
     keypoints, profile_limits
 ) -> None:
-    config = PPOConfig(
-        env=EnvConfig(substeps=4),
-        ppo=PPOHyperparameters(n_steps=512, episodes=300, seeds=1),
-    )
+    """The reconstruction's reward rises over training (its Fig. 8 curve)."""
+    config = _longer_run("reconstructed")
     trained = train(keypoints, profile_limits, config=config, seed=2)
     curve = np.array(trained.info()["training_curve"])
     assert curve[-50:].mean() > curve[:50].mean() + 1.0, "the training curve rises (Fig. 8)"
     assert trained.best.entropy[-1] < trained.best.entropy[0], "the policy narrows"
     errors = np.abs(trained.trajectory(DT).at(keypoints.t) - keypoints.q)
     assert errors.max() <= config.reward.key_hit_tol, "keypoints within eq. 11's stage 1"
+
+
+@pytest.mark.slow
+def test_longer_training_of_the_printed_method_keeps_the_keypoints(
+    keypoints, profile_limits
+) -> None:
+    """The printed reward starts near its optimum (the reference), so its curve stays flat
+    within the keypoint sampling's noise (docs/ppo.md §8.7); the policy still narrows and the
+    keypoints stay within eq. 11's rewarded zone."""
+    config = _longer_run("paper")
+    trained = train(keypoints, profile_limits, config=config, seed=2)
+    curve = np.array(trained.info()["training_curve"])
+    assert abs(curve[-50:].mean() - curve[:50].mean()) < 0.05 * abs(curve[:50].mean())
+    assert trained.best.entropy[-1] < trained.best.entropy[0], "the policy narrows"
+    errors = np.abs(trained.trajectory(DT).at(keypoints.t) - keypoints.q)
+    assert errors.max() <= config.keypoint_tolerance
 
 
 def test_short_version_of_the_longer_run(keypoints, profile_limits) -> None:
