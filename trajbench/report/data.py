@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from trajbench.errors import InputError
 from trajbench.store import ResultsStore
 
 BASELINE_PLANNER = "quintic"
@@ -144,16 +143,8 @@ def load_report_data(store: ResultsStore, experiment_id: int | None = None) -> R
     Raises:
         InputError: no such experiment, or it is not complete (running or interrupted).
     """
-    eid = store.latest_experiment() if experiment_id is None else int(experiment_id)
+    eid = store.complete_experiment(experiment_id)
     experiment = store.experiment(eid)
-    if experiment["status"] != "complete":
-        raise InputError(
-            f"experiment {eid} is {experiment['status']!r}, not 'complete'; reports read complete"
-            " experiments only (see `trajbench export` for the list)",
-            source=str(store.path),
-            field="experiment",
-            value=eid,
-        )
     runs = store.runs(eid)
     runs["params"] = pd.Series([_decode(p) for p in runs["params_json"]], index=runs.index)
     runs["info"] = pd.Series([_decode(i) for i in runs["info_json"]], index=runs.index)
