@@ -41,6 +41,22 @@ PAPER_EPOCHS = 4
 ``docs/ppo.md`` §6)."""
 
 
+def _check_constants(constants: object, prefix: str, positive: tuple[str, ...]) -> None:
+    """Every field of the dataclass ``constants`` is >= 0, and those named in ``positive`` > 0.
+
+    Raises:
+        InputError: naming the field as ``prefix.name`` and its value.
+    """
+    for f in fields(constants):  # type: ignore[arg-type]
+        value = getattr(constants, f.name)
+        if not value >= 0:
+            raise InputError(f"must be >= 0, got {value!r}", field=f"{prefix}.{f.name}")
+    for name in positive:
+        if getattr(constants, name) <= 0:
+            raise InputError(f"must be > 0, got {getattr(constants, name)!r}",
+                             field=f"{prefix}.{name}")  # fmt: skip
+
+
 @dataclass(frozen=True)
 class RewardConfig:
     """Weights and thresholds of the multi-objective reward (eq. 7 and its terms).
@@ -89,15 +105,8 @@ class RewardConfig:
     velocity_penalty: float = 50.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not value >= 0:
-                raise InputError(f"must be >= 0, got {value!r}", field=f"reward.{f.name}")
-        for name in ("track_scale", "track_delta", "key_hit_tol", "arrival_tol"):
-            if getattr(self, name) <= 0:
-                raise InputError(
-                    f"must be > 0, got {getattr(self, name)!r}", field=f"reward.{name}"
-                )
+        _check_constants(self, "reward", ("track_scale", "track_delta", "key_hit_tol",
+                                          "arrival_tol"))  # fmt: skip
         if not self.key_near_tol > self.key_hit_tol:
             raise InputError(
                 f"key_near_tol {self.key_near_tol} must exceed key_hit_tol {self.key_hit_tol}",
@@ -159,15 +168,7 @@ class PaperRewardConfig:
     arrival_tol: float = 0.005
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not value >= 0:
-                raise InputError(f"must be >= 0, got {value!r}", field=f"paper_reward.{f.name}")
-        for name in ("delta1", "arrival_tol", "v_max_scale"):
-            if getattr(self, name) <= 0:
-                raise InputError(
-                    f"must be > 0, got {getattr(self, name)!r}", field=f"paper_reward.{name}"
-                )
+        _check_constants(self, "paper_reward", ("delta1", "arrival_tol", "v_max_scale"))
         if not self.delta2 > self.delta1:
             raise InputError(
                 f"delta2 {self.delta2} must exceed delta1 {self.delta1}",

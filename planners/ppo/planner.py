@@ -190,19 +190,15 @@ def _check_reward_kind(
     Raises:
         InputError: naming the option, the variant and the option that applies.
     """
-    if reward and variant == "paper":
-        name = next(iter(reward))
-        raise InputError(
-            "sets the reconstructed reward, which variant 'paper' does not use: set "
-            "paper_reward (the printed reward's constants) or variant='reconstructed'",
-            field=f"reward.{name}",
-            value=reward[name],
-        )
-    if paper_reward and variant == "reconstructed":
-        name = next(iter(paper_reward))
-        raise InputError(
-            "sets the printed reward, which variant 'reconstructed' does not use: set reward "
-            "or variant='paper'",
-            field=f"paper_reward.{name}",
-            value=paper_reward[name],
-        )
+    uses = (("reward", reward, "reconstructed", "the reconstructed reward"),
+            ("paper_reward", paper_reward, "paper", "the printed reward"))  # fmt: skip
+    for option, settings, own, what in uses:
+        if settings and variant != own:
+            other = next(o for o, _, v, _ in uses if v == variant)
+            name = next(iter(settings))
+            raise InputError(
+                f"sets {what}, which variant {variant!r} does not use: set {other} or "
+                f"variant={own!r}",
+                field=f"{option}.{name}",
+                value=settings[name],
+            )
