@@ -45,14 +45,15 @@ from numpy.typing import NDArray
 from pymoo.algorithms.soo.nonconvex.pso import PSO
 from pymoo.core.problem import Problem
 from pymoo.optimize import minimize
-from scipy.interpolate import BSpline, make_interp_spline
+from scipy.interpolate import BSpline
 
 from trajbench.checks import EXACT_KEYPOINT_TOL
+from trajbench.curves import rest_quintic_spline
 from trajbench.errors import InputError, PlanFailure
 from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
 from trajbench.planners.feasibility import fixed_duration_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import plan_sample_times
-from trajbench.types import N_JOINTS, Keypoints, Limits, Status, Trajectory
+from trajbench.types import Keypoints, Limits, Status, Trajectory
 
 POP_SIZE = 24
 """Particles in the swarm."""
@@ -70,7 +71,6 @@ CHECK_POINTS = 8
 """Points a knot interval (ends included) at which the swarm evaluates the limit penalty."""
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
-_REST = [(1, np.zeros(N_JOINTS)), (2, np.zeros(N_JOINTS))]  # eq. (14) at one end
 
 
 def intervals_from_weights(x: NDArray, human: NDArray) -> NDArray:
@@ -82,12 +82,6 @@ def intervals_from_weights(x: NDArray, human: NDArray) -> NDArray:
     """
     scaled = x * human
     return scaled * (human.sum() / scaled.sum())
-
-
-def quintic_spline(times: NDArray, q: NDArray) -> BSpline:
-    """The quintic spline through keypoints ``q`` [rad] (K, 4) at ``times`` [s] (K,), at rest
-    (zero velocity and acceleration) at both ends."""
-    return make_interp_spline(times, q, k=5, bc_type=(_REST, _REST), axis=0)
 
 
 def jerk_integral(spline: BSpline) -> float:
@@ -129,14 +123,14 @@ class _TimingProblem(Problem):
         self.keypoints = keypoints
         self.limits = limits
         self.human = np.diff(keypoints.t)
-        self.reference = jerk_integral(quintic_spline(keypoints.t, keypoints.q))
+        self.reference = jerk_integral(rest_quintic_spline(keypoints.t, keypoints.q))
         super().__init__(n_var=self.human.shape[0], n_obj=1, xl=bounds[0], xu=bounds[1])
 
     def spline(self, x: NDArray) -> tuple[BSpline, NDArray]:
         """The spline for weights x and its keypoint times τ [s], shape (K,)."""
         tau = np.concatenate([[0.0], np.cumsum(intervals_from_weights(x, self.human))])
         tau[-1] = self.keypoints.duration  # exact end despite round-off
-        return quintic_spline(tau, self.keypoints.q), tau
+        return rest_quintic_spline(tau, self.keypoints.q), tau
 
     def terms(self, x: NDArray) -> tuple[float, float]:
         """(J(x) / J(1), P(x))."""

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
-from trajbench.curves import evaluate_piecewise_quintic, uniform_grid
+from trajbench.curves import evaluate_piecewise_quintic, rest_quintic_spline, uniform_grid
 from trajbench.errors import InputError
 from trajbench.planners.base import Planner, PlanOutput
 from trajbench.types import Keypoints, Limits, Trajectory
@@ -123,12 +123,7 @@ class GlobalQuinticPlanner(Planner):
 
     def spline(self, keypoints: Keypoints) -> BSpline:
         """The spline q(t) [rad], t in [0, T] [s]: degree 5, knots at the keypoints."""
-        from scipy.interpolate import make_interp_spline
-
-        t = keypoints.t
-        knots = np.concatenate([np.full(6, t[0]), t[1:-1], np.full(6, t[-1])])
-        rest = [(1, np.zeros(keypoints.q.shape[1])), (2, np.zeros(keypoints.q.shape[1]))]
-        return make_interp_spline(t, keypoints.q, k=5, t=knots, bc_type=(rest, rest))
+        return rest_quintic_spline(keypoints.t, keypoints.q)
 
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         grid = np.minimum(uniform_grid(keypoints.duration, self.dt), keypoints.duration)

@@ -3,6 +3,8 @@
 - the uniform output grid every trajectory is sampled on (:func:`uniform_grid`);
 - the reference trajectory Q_ref, the clamped cubic spline through the keypoints
   (:func:`reference_spline`, :func:`sample_reference`);
+- the quintic spline through the keypoints at rest at both ends (:func:`rest_quintic_spline`,
+  eq. 14): ``quintic-c4``, the B-spline planner's curve and the printed PPO method's reference;
 - quintic segments with given boundary states (:func:`quintic_coefficients`,
   :func:`evaluate_piecewise_quintic`): the paper's baseline interpolation and the link's approach
   move;
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import BSpline, CubicSpline, make_interp_spline
 
 from trajbench.types import MIN_SAMPLES, Keypoints, Trajectory
 
@@ -47,6 +49,18 @@ def sample_reference(keypoints: Keypoints, dt: float) -> NDArray[np.float64]:
     """Q_ref sampled on the uniform grid of period ``dt`` [s]: joint angles [rad], shape (N, 4)."""
     grid = np.minimum(uniform_grid(keypoints.duration, dt), keypoints.duration)
     return np.asarray(reference_spline(keypoints)(grid), dtype=np.float64)
+
+
+def rest_quintic_spline(times: NDArray, q: NDArray) -> BSpline:
+    """The quintic spline through ``q`` [rad], shape (K, J), at ``times`` [s], shape (K,), with
+    zero velocity and acceleration at both ends (eq. 14); knots at the keypoints, so it is C⁴.
+
+    Returns:
+        q(t) [rad] for t in [times[0], times[-1]]; ``spline(t, nu)`` gives the nu-th derivative.
+    """
+    q = np.asarray(q, dtype=float)
+    rest = [(1, np.zeros(q.shape[1])), (2, np.zeros(q.shape[1]))]
+    return make_interp_spline(times, q, k=5, bc_type=(rest, rest), axis=0)
 
 
 def quintic_coefficients(

@@ -19,9 +19,9 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import BSpline, make_interp_spline
+from scipy.interpolate import BSpline
 
-from trajbench.curves import reference_spline
+from trajbench.curves import reference_spline, rest_quintic_spline
 from trajbench.planners.ppo.config import EnvConfig
 from trajbench.types import N_JOINTS, Keypoints, Limits, stencil_weights
 
@@ -95,17 +95,9 @@ class Stencils:
 
 
 def rest_spline(keypoints: Keypoints) -> BSpline:
-    """The quintic spline through the keypoints with q̇ = q̈ = 0 at both ends (eq. 14).
-
-    Args:
-        keypoints: the K x 4 keypoints [rad] and their times [s].
-
-    Returns:
-        q(t) [rad] for t in [0, T] [s]; ``spline(t, nu)`` gives the nu-th derivative.
-    """
-    zero = np.zeros(N_JOINTS)
-    ends = [(1, zero), (2, zero)]
-    return make_interp_spline(keypoints.t, keypoints.q, k=5, bc_type=(ends, ends), axis=0)
+    """The quintic spline through the keypoints with q̇ = q̈ = 0 at both ends (eq. 14): the
+    curve of ``quintic-c4``, q(t) [rad] for t in [0, T] [s]."""
+    return rest_quintic_spline(keypoints.t, keypoints.q)
 
 
 def smoothstep5(x: NDArray) -> NDArray:

@@ -10,6 +10,7 @@ from numpy.testing import assert_allclose
 from scipy.integrate import trapezoid
 
 from trajbench.checks import describe_limit_violations
+from trajbench.curves import rest_quintic_spline
 from trajbench.errors import InputError
 from trajbench.planners.bspline_pso import (
     BSplinePSOPlanner,
@@ -17,7 +18,6 @@ from trajbench.planners.bspline_pso import (
     intervals_from_weights,
     jerk_integral,
     limit_penalty,
-    quintic_spline,
 )
 from trajbench.types import Keypoints, Status
 
@@ -43,7 +43,7 @@ def test_two_point_spline_is_the_minimum_jerk_quintic() -> None:
     """The only quintic at rest at both ends: Flash-Hogan, jerk integral 720 D^2 / T^5."""
     duration = 1.5
     q0, q1 = np.deg2rad([-10.0, -20.0, 60.0, 0.0]), np.deg2rad([10.0, -50.0, 100.0, 10.0])
-    spline = quintic_spline(np.array([0.0, duration]), np.stack([q0, q1]))
+    spline = rest_quintic_spline(np.array([0.0, duration]), np.stack([q0, q1]))
     s = np.linspace(0.0, 1.0, 51)[:, None]
     expected = q0 + (q1 - q0) * (10 * s**3 - 15 * s**4 + 6 * s**5)
     assert_allclose(spline(s[:, 0] * duration), expected, atol=1e-12, err_msg="positions")
@@ -52,7 +52,7 @@ def test_two_point_spline_is_the_minimum_jerk_quintic() -> None:
 
 
 def test_spline_passes_keypoints_at_rest_at_both_ends(keypoints) -> None:
-    spline = quintic_spline(keypoints.t, keypoints.q)
+    spline = rest_quintic_spline(keypoints.t, keypoints.q)
     assert_allclose(spline(keypoints.t), keypoints.q, atol=1e-12, err_msg="keypoints")
     for order in (1, 2):
         assert_allclose(spline(keypoints.t[[0, -1]], order), 0.0, atol=1e-9,
@@ -60,7 +60,7 @@ def test_spline_passes_keypoints_at_rest_at_both_ends(keypoints) -> None:
 
 
 def test_jerk_integral_is_exact(keypoints) -> None:
-    spline = quintic_spline(keypoints.t, keypoints.q)
+    spline = rest_quintic_spline(keypoints.t, keypoints.q)
     t = np.linspace(0.0, keypoints.duration, 400_001)
     dense = trapezoid(np.sum(spline(t, 3) ** 2, axis=1), t)
     assert_allclose(jerk_integral(spline), dense, rtol=1e-6, err_msg="Gauss-Legendre vs dense")
@@ -100,7 +100,7 @@ def test_same_rng_same_plan_other_rng_other_swarm(keypoints, limits) -> None:
 def test_tight_acceleration_limit_is_traded_against_jerk(keypoints, limits) -> None:
     """Under an acceleration limit the human's timing breaks; the swarm lowers the excess, and a
     remaining excess is reported as LIMIT_VIOLATION, not OK."""
-    spline = quintic_spline(keypoints.t, keypoints.q)
+    spline = rest_quintic_spline(keypoints.t, keypoints.q)
     peak = np.abs(spline(np.linspace(0, keypoints.duration, 601), 2)).max(axis=0)
     tight = replace(limits, a_max=peak * 0.7)
     human = limit_penalty(spline, check_times(spline), tight)
