@@ -22,6 +22,9 @@ baseline), ``spline`` (the reference PPO corrects) and ``casadi-minjerk`` (the m
 optimum): per-joint jerk SD change against quintic (the paper claims a fall of at least 70 %),
 keypoint RMSE (goal <= 0.01 rad), and the jerk-cost ratio to the casadi optimum (goal <= 1.5).
 
+``sampling`` trains the printed method with Algorithm 1's t ~ U(0, 1) and with t drawn from
+training grids of several finenesses, and prints the same figures and the training time.
+
 ``variants`` trains the printed method (``variant="paper"``) and the reconstruction on the same
 trials and seeds and prints, per variant, the plan's jerk, angle and velocity SD per joint, its
 keypoint RMSE and return. ``sensitivity`` varies one constant of the printed method at a time
@@ -36,6 +39,7 @@ Usage::
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
     taskset -c 1 python benchmarks/ppo.py variants --profile quick --trials 6
+    taskset -c 1 python benchmarks/ppo.py sampling --trials 3
     taskset -c 1 python benchmarks/ppo.py sensitivity --trials 3
     taskset -c 1 python benchmarks/ppo.py clip --trials 3
 """
@@ -142,7 +146,7 @@ def quality(args: argparse.Namespace) -> None:
     """The planners' metrics on the trials (the ``quality`` command)."""
     limits = load_profile().limits
     trials = pick_trials(args.dataset, args.trials, limits, args.subjects)
-    samplings = ["random", "ordered"] if args.sampling == "both" else [args.sampling]
+    samplings = ["continuous", "ordered"] if args.sampling == "both" else [args.sampling]
     planners: dict[str, Planner] = {"quintic": make("quintic", dt=args.dt)}
     planners["spline"] = make("spline", dt=args.dt)
     try:
@@ -595,27 +599,41 @@ def train_trials(
     return rows
 
 
-def variants(args: argparse.Namespace) -> None:
-    """The printed method against the reconstruction, same trials and seeds (``variants``)."""
+def compare_configs(args: argparse.Namespace, configs: dict[str, PPOConfig]) -> None:
+    """Train each config on the same trials and seeds; print the mean figures and the time."""
     limits = load_profile().limits
     trials = pick_trials(args.dataset, args.trials, limits)
     print(f"{args.profile}, {len(trials)} trials: {', '.join(k.source for k in trials)}; "
           f"{load_note()}; other processes: {other_processes()}")  # fmt: skip
     print(FIGURES_HEADER)
     per: dict[str, list[dict[str, Any]]] = {}
-    for variant in ("paper", "reconstructed"):
+    for label, config in configs.items():
         start = time.perf_counter()
-        per[variant] = train_trials(
-            trials, limits, make_config(args.profile, variant=variant), args
-        )
-        print_figures(
-            f"{variant} ({time.perf_counter() - start:.0f} s)", mean_figures(per[variant])
-        )
+        per[label] = train_trials(trials, limits, config, args)
+        print_figures(f"{label} ({time.perf_counter() - start:.0f} s)", mean_figures(per[label]))
     if args.per_trial:
         for k, kp in enumerate(trials):
-            for variant, rows in per.items():
-                print_figures(f"{kp.source} {variant}", rows[k])
+            for label, rows in per.items():
+                print_figures(f"{kp.source} {label}", rows[k])
     print(f"at end: {load_note()}")
+
+
+def variants(args: argparse.Namespace) -> None:
+    """The printed method against the reconstruction, same trials and seeds (``variants``)."""
+    compare_configs(
+        args, {v: make_config(args.profile, variant=v) for v in ("paper", "reconstructed")}
+    )
+
+
+def sampling_modes(args: argparse.Namespace) -> None:
+    """The printed method with Algorithm 1's t ~ U(0, 1) against t drawn from the training grid
+    of each fineness in ``--substeps`` (``sampling``)."""
+    configs = {"continuous": make_config(args.profile, sampling="continuous")}
+    for substeps in (int(n) for n in args.substeps.split(",")):
+        configs[f"grid, substeps {substeps}"] = make_config(
+            args.profile, sampling="random", substeps=substeps
+        )
+    compare_configs(args, configs)
 
 
 def sensitivity(args: argparse.Namespace) -> None:
@@ -665,7 +683,12 @@ def main() -> None:
     q = sub.add_parser("quality", parents=[common], help="metrics against the other planners")
     q.add_argument("--profile", choices=["quick", "paper"], default="quick")
     q.add_argument("--trials", type=int, default=3, help="number of UE-ADL trials")
-    q.add_argument("--sampling", choices=["random", "ordered", "both"], default="both")
+    q.add_argument(
+        "--sampling",
+        choices=["continuous", "random", "ordered", "both"],
+        default="both",
+        help="both: continuous (Algorithm 1) and ordered",
+    )
     q.add_argument(
         "--ablation", default="full", help=f"a Table 4 reward ablation {sorted(ABLATIONS)} or all"
     )
@@ -692,6 +715,11 @@ def main() -> None:
     v.add_argument("--profile", choices=["quick", "paper"], default="quick")
     v.add_argument("--trials", type=int, default=6)
     v.add_argument("--per-trial", action="store_true", help="also print every trial")
+    sm = sub.add_parser("sampling", parents=[common], help="continuous t against grid times")
+    sm.add_argument("--profile", choices=["quick", "paper"], default="quick")
+    sm.add_argument("--trials", type=int, default=3)
+    sm.add_argument("--substeps", default="2,4,8", help="grid finenesses to compare")
+    sm.add_argument("--per-trial", action="store_true", help="also print every trial")
     sn = sub.add_parser("sensitivity", parents=[common], help="each printed constant ×0.5, ×2")
     sn.add_argument("--trials", type=int, default=3)
     sn.add_argument("--only", default="", help="comma-separated constants (default: all)")
@@ -712,7 +740,8 @@ def main() -> None:
 
     args = parser.parse_args()
     commands = {"quality": quality, "targets": targets, "full-run": full_run,
-                "variants": variants, "sensitivity": sensitivity, "clip": clip_readings,
+                "variants": variants, "sampling": sampling_modes, "sensitivity": sensitivity,
+                "clip": clip_readings,
                 "_train": train_worker, "_lockstep": lockstep_worker}  # fmt: skip
     commands[args.command](args)
 

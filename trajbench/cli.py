@@ -396,9 +396,10 @@ def validate(
 )
 @click.option(
     "--sampling",
-    type=click.Choice(["random", "ordered"]),
+    type=click.Choice(["continuous", "random", "ordered"]),
     default=None,
-    help="Algorithm 1's random t, or a time-ordered rollout (default: the profile's).",
+    help="Algorithm 1's t ~ U(0, 1) (continuous), t drawn from the training grid (random), or "
+    "a time-ordered rollout (default: the profile's).",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Base seed.")
 @click.option(

@@ -275,21 +275,26 @@ class Derivatives:
 def stencil_weights(offsets: FloatArray, order: int) -> FloatArray:
     """Finite-difference weights for the ``order``-th derivative at 0 from samples at ``offsets``.
 
-    Solves the Taylor (Vandermonde) system sum_k w_k o_k^p / p! = [p == order], p < len(offsets).
+    Solves the Taylor (Vandermonde) system sum_k w_k o_k^p / p! = [p == order], p < W.
 
     Args:
-        offsets: sample positions in units of the step, shape (W,).
+        offsets: sample positions in units of the step, shape (W,), or a stack of stencils of
+            shape (..., W), each solved on its own.
         order: derivative order, < W.
 
     Returns:
-        Weights, shape (W,); divide the weighted sum by step**order.
+        Weights, the shape of ``offsets``; divide the weighted sum by step**order.
     """
     offsets = np.asarray(offsets, dtype=float)
-    powers = np.arange(len(offsets))
-    vander = offsets[None, :] ** powers[:, None]
-    rhs = np.zeros(len(offsets))
+    width = offsets.shape[-1]
+    powers = np.arange(width)
+    vander = offsets[..., None, :] ** powers[:, None]
+    rhs = np.zeros(width)
     rhs[order] = float(np.prod(np.arange(1, order + 1)))
-    return np.asarray(np.linalg.solve(vander, rhs), dtype=np.float64)
+    if offsets.ndim == 1:
+        return np.asarray(np.linalg.solve(vander, rhs), dtype=np.float64)
+    rhs_stack = np.broadcast_to(rhs[:, None], (*offsets.shape[:-1], width, 1))
+    return np.asarray(np.linalg.solve(vander, rhs_stack)[..., 0], dtype=np.float64)
 
 
 # Stencil width per derivative order: second-order accurate in the interior (central, 3 points)

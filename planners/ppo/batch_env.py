@@ -4,11 +4,11 @@
 :class:`~trajbench.planners.ppo.env.TrajectoryCorrectionEnv` (different trials, different seeds)
 and computes ``n`` interactions of every copy at once. It reproduces, interaction for interaction,
 what the one-at-a-time environment would do under stable-baselines3's automatic reset (the tests
-check the rewards to 1e-12): the same grid points drawn from the same seeded generator, the same
-episode ends, the same stored trajectory behind the derivatives.
+check the rewards to 1e-12): the same times or grid points drawn from the same seeded generator,
+the same episode ends, the same stored trajectory behind the derivatives.
 
 Why a whole rollout can be one batch (``docs/ppo.md`` §2.1, §2.2): a state is the reference at a
-grid time and never depends on earlier actions, so the states of a rollout are known before any
+drawn time and never depends on earlier actions, so the states of a rollout are known before any
 action is taken, except where an episode ends early on V_max (after which the next state is a
 reset state). The loop therefore evaluates everything for the rollout, finds the first early end
 that it did not know of, re-derives the states after it, and repeats; each pass is a few NumPy
@@ -26,25 +26,28 @@ from numpy.typing import NDArray
 
 from trajbench.errors import InputError
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
-from trajbench.planners.ppo.reference import GHOSTS, apply_action
+from trajbench.planners.ppo.reference import CENTRE, GHOSTS, apply_action
 from trajbench.planners.ppo.reward import ACTION_DIM, Interactions
 from trajbench.types import N_JOINTS
 
-ActionFunction = Callable[[NDArray], NDArray]
-"""Maps the grid index of every interaction, int (copies, n), to its action, (copies, n, 5).
+ActionFunction = Callable[[NDArray, NDArray], NDArray]
+"""Maps the states of every interaction, given as the grid index (the nearest grid point under
+continuous sampling), int (copies, n), and the normalised time τ, (copies, n), to its action,
+(copies, n, 5).
 
 Row c, column k is copy c's k-th interaction of the rollout, so a stochastic policy can add noise
 drawn per interaction beforehand (the function is called once per pass, with the same noise)."""
 
 
 def table_actions(tables: Sequence[NDArray]) -> ActionFunction:
-    """The action function of deterministic policies given as tables over the grid.
+    """The action function of deterministic policies given as tables over the grid (grid
+    sampling: the state at a grid point is that point's).
 
     Args:
         tables: per copy, the action at every training-grid point, shape (M, 5).
     """
 
-    def act(grid: NDArray) -> NDArray:
+    def act(grid: NDArray, _: NDArray) -> NDArray:
         return np.stack([table[row] for table, row in zip(tables, grid, strict=True)])
 
     return act
@@ -55,9 +58,12 @@ class Rollout:
     """``n`` interactions of every copy, arrays of leading shape (copies, n).
 
     Attributes:
-        grid_index: training-grid index of each state, int.
+        grid_index: training-grid index of each state (the nearest one under continuous
+            sampling), int.
+        tau: normalised time of each state.
         next_grid_index: the state :meth:`TrajectoryCorrectionEnv.step` returned (before an
             automatic reset): what a truncated episode is bootstrapped from.
+        next_tau: that state's normalised time.
         actions: the actions as given by the action function (before clipping), shape (…, 5).
         rewards: the reward of each interaction.
         terminated: the episode ended (end of a time-ordered pass, or V_max).
@@ -67,13 +73,16 @@ class Rollout:
         terms: every unweighted reward term by name.
         tau_corrected: the corrected normalised times τ'.
         next_index: grid index of each copy's next state after the rollout, shape (copies,).
+        next_state_tau: that state's normalised time, shape (copies,).
         done: whether each copy's last interaction ended its episode, shape (copies,).
         episode_rewards: per copy, the return of every episode that ended in this rollout.
         passes: how many passes the rollout needed (one more than its early ends).
     """
 
     grid_index: NDArray
+    tau: NDArray
     next_grid_index: NDArray
+    next_tau: NDArray
     actions: NDArray
     rewards: NDArray
     terminated: NDArray
@@ -82,6 +91,7 @@ class Rollout:
     terms: dict[str, NDArray]
     tau_corrected: NDArray
     next_index: NDArray
+    next_state_tau: NDArray
     done: NDArray
     episode_rewards: list[list[float]]
     passes: int
@@ -93,9 +103,9 @@ class _Copy:
 
     problem: TrajectoryCorrectionEnv
     rng: np.random.Generator
-    stream: NDArray  # grid indices drawn ahead from rng (random sampling), in draw order
-    pointer: int  # position in ``stream`` of the pending state's index
-    index: int  # grid index of the next state
+    stream: NDArray  # draws made ahead from rng (grid indices or times), in draw order
+    pointer: int  # position in ``stream`` of the pending state's draw
+    index: float  # the next state's draw: its grid index, or its τ under continuous sampling
     steps: int  # interactions so far in the open episode
     trajectory: NDArray  # padded stored trajectory of the open episode [rad], (M + 6, 4)
     start: bool  # the next interaction starts an episode
@@ -110,6 +120,7 @@ class _Evaluated:
     terminal: NDArray
     tau_corrected: NDArray
     q: NDArray
+    node_q: NDArray  # what each interaction wrote at its grid point [rad]
     terms: dict[str, NDArray]
 
 
@@ -118,13 +129,15 @@ class _Plan:
     """The states and episode ends of one copy's rollout, given the early ends known so far."""
 
     grid_index: NDArray
+    tau: NDArray
     next_grid_index: NDArray
+    next_tau: NDArray
     episode_begin: NDArray  # rollout position where each interaction's episode began; -1: before
     ended: NDArray  # the interaction ends its episode
     terminated: NDArray
     truncated: NDArray
     pointer: int
-    index: int
+    index: float
     steps: int
 
 
@@ -162,33 +175,39 @@ class BatchedCorrectionEnv:
 
     def _fresh(self, problem: TrajectoryCorrectionEnv, seed: int) -> _Copy:
         rng, _ = seeding.np_random(seed)
-        copy = _Copy(problem, rng, np.zeros(0, dtype=np.int64), 0, 0, 0,
-                     problem.reference.padded(), True, 0.0)  # fmt: skip
+        copy = _Copy(problem, rng, np.zeros(0), 0, 0.0, 0, problem.reference.padded(), True, 0.0)
         if problem.ordered:
             return copy
         self._ensure(copy, 1)
-        copy.index = int(copy.stream[0])
+        copy.index = float(copy.stream[0])
         return copy
 
     def reset(self) -> None:
         """Every copy back to the state right after ``reset(seed=its seed)``."""
         self._copies = [self._fresh(p, s) for p, s in zip(self.problems, self.seeds, strict=True)]
 
-    def pending_index(self) -> NDArray:
-        """Grid index of each copy's next state, int, shape (copies,)."""
-        return np.array([c.index for c in self._copies])
+    def pending_states(self) -> tuple[NDArray, NDArray]:
+        """Each copy's next state: its grid index (the nearest one under continuous sampling),
+        int, shape (copies,), and its normalised time, shape (copies,)."""
+        states = [_states(c.problem, np.array([c.index])) for c in self._copies]
+        return np.array([g[0] for g, _ in states]), np.array([t[0] for _, t in states])
 
     @staticmethod
     def _ensure(copy: _Copy, count: int) -> None:
-        """Draw ahead so that ``count`` indices from the pointer on are in the stream.
+        """Draw ahead so that ``count`` draws from the pointer on are in the stream.
 
-        Draws in blocks: ``Generator.integers(M, size=k)`` gives the same values as k single
-        draws, which is what the one-at-a-time environment makes.
+        Draws in blocks: ``Generator.integers(M, size=k)`` and ``Generator.random(size=k)``
+        give the same values as k single draws, which is what the one-at-a-time environment
+        makes.
         """
         have = copy.stream.size - copy.pointer
         if have >= count:
             return
-        more = copy.rng.integers(copy.problem.reference.size, size=max(count - have, 256))
+        size = max(count - have, 256)
+        if copy.problem.continuous:
+            more = copy.rng.random(size=size)
+        else:
+            more = copy.rng.integers(copy.problem.reference.size, size=size).astype(float)
         copy.stream = np.concatenate([copy.stream[copy.pointer :], more])
         copy.pointer = 0
 
@@ -197,8 +216,8 @@ class BatchedCorrectionEnv:
         problem = copy.problem
         size = problem.reference.size
         length = problem.episode_length
-        grid = np.empty(n, dtype=np.int64)
-        nxt = np.empty(n, dtype=np.int64)
+        grid = np.empty(n)
+        nxt = np.empty(n)
         begin = np.empty(n, dtype=np.int64)
         ended = np.zeros(n, dtype=bool)
         terminated = np.zeros(n, dtype=bool)
@@ -214,7 +233,7 @@ class BatchedCorrectionEnv:
             if problem.ordered:
                 terminated[k] = k in early or index == size - 1
                 nxt[k] = min(index + 1, size - 1)
-                index = 0 if terminated[k] else index + 1
+                index = 0.0 if terminated[k] else index + 1
             else:
                 terminated[k] = k in early
                 truncated[k] = steps >= length
@@ -222,18 +241,21 @@ class BatchedCorrectionEnv:
                 nxt[k] = stream[pointer]
                 if terminated[k] or truncated[k]:
                     pointer += 1  # the automatic reset draws again
-                index = int(stream[pointer])
+                index = float(stream[pointer])
             ended[k] = terminated[k] or truncated[k]
             if ended[k]:
                 steps, episode_at = 0, k + 1
-        return _Plan(grid, nxt, begin, ended, terminated, truncated, pointer, index, steps)
+        grid_index, tau = _states(problem, grid)
+        next_index, next_tau = _states(problem, nxt)
+        return _Plan(grid_index, tau, next_index, next_tau, begin, ended, terminated, truncated,
+                     pointer, index, steps)  # fmt: skip
 
     def run(self, n: int, act: ActionFunction) -> Rollout:
         """Take ``n`` interactions in every copy.
 
         Args:
             n: interactions per copy.
-            act: the action of every interaction from its grid index (see
+            act: the action of every interaction from its state (see
                 :data:`ActionFunction`).
 
         Returns:
@@ -250,14 +272,15 @@ class BatchedCorrectionEnv:
             passes += 1
             plans = [self._plan(c, n, e) for c, e in zip(copies, early, strict=True)]
             grid = np.stack([p.grid_index for p in plans])
-            actions = np.asarray(act(grid))
+            taus = np.stack([p.tau for p in plans])
+            actions = np.asarray(act(grid, taus))
             if actions.shape != (len(copies), n, ACTION_DIM):
                 raise InputError(
                     f"the action function returned shape {actions.shape}, expected "
                     f"{(len(copies), n, ACTION_DIM)}",
                     field="act",
                 )
-            result = self._evaluate(plans, grid, actions)
+            result = self._evaluate(plans, grid, taus, actions)
             changed = False
             for c, plan in enumerate(plans):
                 new = result.terminal[c] & ~plan.terminated
@@ -273,41 +296,51 @@ class BatchedCorrectionEnv:
                 break
         return self._advance(plans, grid, actions, result, passes)
 
-    def _evaluate(self, plans: list[_Plan], grid: NDArray, actions: NDArray) -> _Evaluated:
+    def _evaluate(
+        self, plans: list[_Plan], grid: NDArray, taus: NDArray, actions: NDArray
+    ) -> _Evaluated:
         """Rewards of every interaction of every copy under the given plans (one call a trial)."""
         shape = grid.shape
         total = np.zeros(shape)
         terminal = np.zeros(shape, dtype=bool)
         tau_corrected = np.zeros(shape)
         q_all = np.zeros((*shape, N_JOINTS))
+        node_all = np.zeros((*shape, N_JOINTS))
         terms: dict[str, NDArray] = {}
         for members in self._groups:
             problem = self._copies[members[0]].problem
             ref = problem.reference
             g = grid[members]
             a = np.clip(actions[members].astype(float), -1.0, 1.0)
-            tau = ref.tau[g]
+            tau = taus[members]
             tau_new, q = apply_action(ref, tau.ravel(), a.reshape(-1, ACTION_DIM),
                                       problem.config.env)  # fmt: skip
             tau_new = tau_new.reshape(g.shape)
             q = q.reshape((*g.shape, N_JOINTS))
-            values = self._node_values(members, plans, g, q)
-            vel, acc, jerk = np.moveaxis(problem.stencils.apply_nodes(g, values), -2, 0)
-            reward = problem.reward(Interactions(g, tau, tau_new, q, a, vel, acc, jerk))
+            reference_q = ref.angles_at_states(g, tau, problem.continuous)
+            node_q = q + (ref.q_grid[g] - reference_q)  # q itself on the grid
+            values = self._node_values(members, plans, g, q, node_q)
+            t = tau * ref.duration if problem.continuous else None
+            vel, acc, jerk = np.moveaxis(problem.stencils.apply_nodes(g, values, t), -2, 0)
+            reward = problem.reward(
+                Interactions(g, tau, tau_new, q, a, vel, acc, jerk, reference_q, node_q)
+            )
             total[members], terminal[members] = reward.total, reward.terminal
             tau_corrected[members], q_all[members] = tau_new, q
+            node_all[members] = node_q
             for name, value in reward.terms.items():
                 terms.setdefault(name, np.zeros(shape))[members] = value
-        return _Evaluated(total, terminal, tau_corrected, q_all, terms)
+        return _Evaluated(total, terminal, tau_corrected, q_all, node_all, terms)
 
     def _node_values(
-        self, members: list[int], plans: list[_Plan], g: NDArray, q: NDArray
+        self, members: list[int], plans: list[_Plan], g: NDArray, q: NDArray, node_q: NDArray
     ) -> NDArray:
         """The stored trajectory at each interaction's stencil nodes, shape (C, n, 6, 4).
 
-        At interaction k a node holds the latest correction written there in k's episode up to
-        and including k; else, for the episode open when the rollout began, the stored
-        trajectory carried over; else Q_ref (or the rest pose at a ghost).
+        At interaction k a node holds the latest value written there in k's episode up to and
+        including k; else, for the episode open when the rollout began, the stored trajectory
+        carried over; else Q_ref (or the rest pose at a ghost). The centre node holds k's own
+        corrected angles ``q`` (on the grid, the value k wrote there).
         """
         problem = self._copies[members[0]].problem
         nodes = problem.stencils.index[g]  # (C, n, 6) padded positions
@@ -325,8 +358,10 @@ class BatchedCorrectionEnv:
         base = np.where(
             (begin < 0)[..., None], carried[cc[..., None], nodes], problem.reference.padded()[nodes]
         )
-        written = q[cc[..., None], np.maximum(writer, 0)]
-        return np.where(own[..., None], written, base)
+        written = node_q[cc[..., None], np.maximum(writer, 0)]
+        values = np.where(own[..., None], written, base)
+        values[:, :, CENTRE] = q
+        return values
 
     def _advance(
         self,
@@ -352,12 +387,15 @@ class BatchedCorrectionEnv:
                     total = 0.0
             episode_rewards.append(finished)
             copy.episode_return = total
-            copy.trajectory = _open_trajectory(copy, plan, grid[c], result.q[c])
+            copy.trajectory = _open_trajectory(copy, plan, grid[c], result.node_q[c])
             copy.pointer, copy.index, copy.steps = plan.pointer, plan.index, plan.steps
             copy.start = bool(plan.ended[-1])
+        pending_index, pending_tau = self.pending_states()
         return Rollout(
             grid_index=grid,
+            tau=np.stack([p.tau for p in plans]),
             next_grid_index=np.stack([p.next_grid_index for p in plans]),
+            next_tau=np.stack([p.next_tau for p in plans]),
             actions=actions,
             rewards=result.total,
             terminated=np.stack([p.terminated for p in plans]),
@@ -365,7 +403,8 @@ class BatchedCorrectionEnv:
             episode_start=starts,
             terms=result.terms,
             tau_corrected=result.tau_corrected,
-            next_index=self.pending_index(),
+            next_index=pending_index,
+            next_state_tau=pending_tau,
             done=np.array([bool(p.ended[-1]) for p in plans]),
             episode_rewards=episode_rewards,
             passes=passes,
@@ -379,7 +418,7 @@ def _open_trajectory(copy: _Copy, plan: _Plan, grid: NDArray, q: NDArray) -> NDA
         copy: the copy, as it was before the rollout.
         plan: its rollout's states and episode ends.
         grid: grid index of each interaction, shape (n,).
-        q: corrected angles of each interaction [rad], shape (n, 4).
+        q: what each interaction wrote at its grid point [rad], shape (n, 4).
     """
     ref = copy.problem.reference
     if plan.ended[-1]:
@@ -390,3 +429,14 @@ def _open_trajectory(copy: _Copy, plan: _Plan, grid: NDArray, q: NDArray) -> NDA
     nodes, first = np.unique(grid[k], return_index=True)  # the latest write at each node
     trajectory[nodes + GHOSTS] = q[k[first]]
     return trajectory
+
+
+def _states(problem: TrajectoryCorrectionEnv, draws: NDArray) -> tuple[NDArray, NDArray]:
+    """The grid index (int) and normalised time of states given by their draws: a grid index,
+    or under continuous sampling the time itself (its nearest grid point is the index)."""
+    ref = problem.reference
+    if problem.continuous:
+        tau = np.asarray(draws, dtype=float)
+        return ref.nearest_index(tau), tau
+    grid = np.asarray(draws).astype(np.int64)
+    return grid, ref.tau[grid]

@@ -3,10 +3,11 @@
 Each rollout of ``n_steps`` interactions (Algorithm 1's episode of 128 random-t interactions in
 the ``paper`` profile) is collected without stepping an environment one interaction at a time:
 
-1. the policy and value networks are evaluated once, on the M training-grid states (every state
-   is a grid point, ``docs/ppo.md`` §2);
+1. the policy and value networks are evaluated once: on the M training-grid states when the
+   states are grid points, else (Algorithm 1's t ~ U(0, 1)) on the rollout's own states, whose
+   times are drawn before any action (``docs/ppo.md`` §2);
 2. the exploration noise of the whole rollout is drawn at once from the seed's own generator, so
-   the action of interaction k at grid point g is mean(g) + σ(g) · ε_k;
+   the action of interaction k at state s is mean(s) + σ(s) · ε_k;
 3. :class:`~trajbench.planners.ppo.batch_env.BatchedCorrectionEnv` computes the rewards of all
    interactions of every copy in a few NumPy calls;
 4. the interactions go into the model's own ``RolloutBuffer`` in time order, stable-baselines3
@@ -167,33 +168,62 @@ def advantages(
     return out
 
 
+@dataclass(frozen=True)
+class _Outputs:
+    """A policy's outputs at a list of states: mean action and log σ (n, 5), values (n,), and
+    the states themselves (n, obs_dim)."""
+
+    mean: th.Tensor
+    log_std: th.Tensor
+    value: NDArray
+    obs: NDArray
+
+
+def _outputs(learner: _Learner, on_grid: _Outputs | None, grid: NDArray, tau: NDArray) -> _Outputs:
+    """The learner's outputs at the states (grid index, τ): gathered from its outputs on the
+    training grid (``on_grid``, grid sampling), or one network call at the states' own times
+    (continuous sampling)."""
+    if on_grid is not None:
+        return _Outputs(on_grid.mean[grid], on_grid.log_std[grid], on_grid.value[grid],
+                        on_grid.obs[grid])  # fmt: skip
+    problem = learner.problem
+    obs = problem.reference.observations(tau, problem.include_velocity)
+    mean, log_std, value = learner.policy.grid_outputs(th.as_tensor(obs))
+    return _Outputs(mean, log_std, value.numpy(), obs)
+
+
 def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> None:
     """One rollout of ``n`` interactions for every copy, into the buffers of the learners that
     are still training (``env`` holds one copy per learner, in order)."""
     start = time.perf_counter()
-    means, stds, values, log_stds, noise = [], [], [], [], []
+    on_grid: list[_Outputs | None] = []
     for learner in learners:
+        if learner.problem.continuous:
+            on_grid.append(None)
+            continue
         mean, log_std, value = learner.policy.grid_outputs(th.as_tensor(learner.obs))
-        means.append(mean)
-        log_stds.append(log_std)
-        stds.append(th.exp(log_std).numpy())
-        values.append(value.numpy())
-        noise.append(learner.noise.standard_normal((n, mean.shape[1]), dtype=np.float32))
+        on_grid.append(_Outputs(mean, log_std, value.numpy(), learner.obs))
+    noise = [lr.noise.standard_normal((n, ACTION_DIM), dtype=np.float32) for lr in learners]
+    at: list[_Outputs] = []
 
-    def act(grid: NDArray) -> NDArray:
+    def act(grid: NDArray, tau: NDArray) -> NDArray:
+        at[:] = [_outputs(lr, o, g, t)
+                 for lr, o, g, t in zip(learners, on_grid, grid, tau, strict=True)]  # fmt: skip
         return np.stack(
-            [m.numpy()[g] + s[g] * e for m, s, e, g in zip(means, stds, noise, grid, strict=True)]
+            [o.mean.numpy() + th.exp(o.log_std).numpy() * e for o, e in zip(at, noise, strict=True)]
         )
 
     rollout = env.run(n, act)
-    grid = rollout.grid_index
-    value_at = np.stack([v[g] for v, g in zip(values, grid, strict=True)])  # (copies, n)
+    value_at = np.stack([o.value for o in at])  # (copies, n)
     rewards = rollout.rewards.astype(np.float32)
+    last_values = np.empty(len(learners), dtype=np.float32)
     for c, learner in enumerate(learners):
         bootstrap = rollout.truncated[c] & ~rollout.terminated[c]  # SB3's time-limit rule
-        following = values[c][rollout.next_grid_index[c][bootstrap]]
-        rewards[c, bootstrap] += learner.model.gamma * following
-    last_values = np.array([v[i] for v, i in zip(values, rollout.next_index, strict=True)])
+        grid = np.append(rollout.next_grid_index[c][bootstrap], rollout.next_index[c])
+        tau = np.append(rollout.next_tau[c][bootstrap], rollout.next_state_tau[c])
+        following = _outputs(learner, on_grid[c], grid, tau).value
+        rewards[c, bootstrap] += learner.model.gamma * following[:-1]
+        last_values[c] = following[-1]
     advantage = advantages(
         rewards.T,
         value_at.T,
@@ -208,13 +238,13 @@ def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> Non
     for c in active:
         learner = learners[c]
         begin = time.perf_counter()
-        model, g = learner.model, grid[c]
+        model, here = learner.model, at[c]
         actions = rollout.actions[c].astype(np.float32)
-        log_prob = gaussian_log_prob(means[c][g], log_stds[c][g], th.as_tensor(actions))
-        mean_entropy = float(gaussian_entropy(log_stds[c][g]).mean())
+        log_prob = gaussian_log_prob(here.mean, here.log_std, th.as_tensor(actions))
+        mean_entropy = float(gaussian_entropy(here.log_std).mean())
         buffer = model.rollout_buffer
         buffer.reset()
-        buffer.observations[:, 0] = learner.obs[g]
+        buffer.observations[:, 0] = here.obs
         buffer.actions[:, 0] = actions
         buffer.rewards[:, 0] = rewards[c]
         buffer.episode_starts[:, 0] = rollout.episode_start[c]

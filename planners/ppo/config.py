@@ -18,8 +18,9 @@ from trajbench.errors import InputError
 JOINT_STEP_MAX = 0.087
 """Largest joint correction per action [rad] (Algorithm 1: ±0.087 rad, about 5 degrees)."""
 
-SAMPLING_MODES = ("random", "ordered")
-"""How an episode visits the time grid: Algorithm 1 line 8 (random t) or a time-ordered rollout."""
+SAMPLING_MODES = ("continuous", "random", "ordered")
+"""How an episode visits time: Algorithm 1 line 8's t ~ U(0, 1), t drawn from the training grid,
+or a time-ordered rollout over the grid."""
 
 LOOPS = ("batched", "stepwise")
 """Training loops: a whole rollout evaluated as one batch, or stable-baselines3's own loop that
@@ -181,14 +182,15 @@ class EnvConfig:
     """The Markov decision process (eqs. 12-13, Algorithm 1).
 
     Attributes:
-        sampling: ``"random"`` (Algorithm 1 line 8: each step samples a grid time at random) or
-            ``"ordered"`` (each episode walks the grid from t = 0 to the end).
+        sampling: ``"continuous"`` (Algorithm 1 line 8: each step draws τ ~ U(0, 1)),
+            ``"random"`` (each step draws a training-grid point at random) or ``"ordered"``
+            (each episode walks the grid from t = 0 to the end).
         include_velocity: add the reference's angular velocities to the state (§2.3's option).
         substeps: training-grid intervals between consecutive keypoints (every keypoint lies on
             the grid).
         time_step_max: largest time correction per action, in normalised time (t / duration).
         joint_step_max: largest joint correction per action [rad] (±0.087 in Algorithm 1).
-        episode_length: interactions of a ``"random"`` episode before it is truncated; None
+        episode_length: interactions of a random-t episode before it is truncated; None
             means the training-grid size M. A time-ordered episode is always one pass over the
             grid, so ``"ordered"`` does not use it.
         angle_amp: Amp_angle of Algorithm 1 line 15 [rad per action unit]: Δθ = clip(a ·
@@ -408,6 +410,10 @@ VARIANT_ENV: dict[str, dict[str, Any]] = {
 }
 """The environment settings each variant implies (line 16's clip, eq. 14's rest ends)."""
 
+VARIANT_SAMPLING: dict[str, str] = {"paper": "continuous", "reconstructed": "random"}
+"""The sampling a profile gives each variant: Algorithm 1's t ~ U(0, 1) for the printed method,
+grid times for the reconstruction (as it was built and measured)."""
+
 
 def with_variant(config: PPOConfig, variant: str) -> PPOConfig:
     """``config`` switched to ``variant``, with the environment settings that variant implies.
@@ -523,7 +529,8 @@ def make_config(
         )
     base = (PROFILES if loop == "batched" else STEPWISE_PROFILES)[profile]
     try:
-        env = replace(base.env, **{**VARIANT_ENV[variant], **env_overrides})
+        env = replace(base.env, **{"sampling": VARIANT_SAMPLING[variant], **VARIANT_ENV[variant],
+                                   **env_overrides})  # fmt: skip
     except TypeError as exc:
         raise InputError(f"bad environment option: {exc}", field="env") from None
     return replace(base, reward=ABLATIONS[ablation], env=env, ablation=ablation, variant=variant,

@@ -2,11 +2,12 @@
 
 State s = [τ, θ̃1..θ̃4] (eq. 12), optionally with the reference's normalised velocities; action
 a = [Δτ, Δθ1..Δθ4] in [-1, 1]^5 (eq. 13), scaled and clipped by
-:func:`~trajbench.planners.ppo.reference.apply_action` (Algorithm 1, lines 8-17). An episode has
-one step per training-grid point: ``"random"`` sampling draws the grid point of each step
-uniformly (Algorithm 1 line 8) and ends by truncation after ``episode_length`` steps (M by
-default); ``"ordered"`` walks the grid from τ = 0 to τ = 1 and terminates there. Exceeding V_max
-(eq. 10's -∞ branch) terminates the episode with a finite penalty.
+:func:`~trajbench.planners.ppo.reference.apply_action` (Algorithm 1, lines 8-17).
+``"continuous"`` sampling draws the time of each step from U(0, 1) (Algorithm 1 line 8) and
+``"random"`` draws a training-grid point uniformly; both end an episode by truncation after
+``episode_length`` steps (M by default). ``"ordered"`` walks the grid from τ = 0 to τ = 1 and
+terminates there. Exceeding V_max (eq. 10's -∞ branch) terminates the episode with a finite
+penalty.
 
 This is the reference implementation, one interaction per :meth:`step`;
 :class:`~trajbench.planners.ppo.batch_env.BatchedCorrectionEnv` computes the same interactions
@@ -17,7 +18,10 @@ trajectory of the current episode on the training grid (reset to Q_ref, plus res
 both ends). A step writes its corrected angles at its grid point and takes velocity, acceleration
 and jerk there by finite-difference stencils of that trajectory: central over the grid points
 i-2..i+2 under random sampling (neighbours hold the latest correction made there this episode,
-else Q_ref), backward over i-3..i when time-ordered (the episode's own past).
+else Q_ref), backward over i-3..i when time-ordered (the episode's own past). Under continuous
+sampling a state at time τ belongs to its nearest grid point i: it writes Q_ref there plus its
+own correction, and its stencil is that of i with the centre node moved to τ and holding the
+state's corrected angles.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from trajbench.planners.ppo.config import PPOConfig
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.paper_reward import reward_for
 from trajbench.planners.ppo.reference import (
+    CENTRE,
     GHOSTS,
     VELOCITY_OBS_BOUND,
     NormalisedReference,
@@ -73,6 +78,8 @@ class TrajectoryCorrectionEnv(gym.Env):
         self.reward_factory = reward or reward_for(config)
         self.reward = self.reward_factory(config.reward, self.reference, self.arm)
         self.ordered = config.env.sampling == "ordered"
+        self.continuous = config.env.sampling == "continuous"
+        self.include_velocity = config.env.include_velocity
         include_velocity = config.env.include_velocity
         low = [0.0] * (1 + N_JOINTS) + [-VELOCITY_OBS_BOUND] * (N_JOINTS if include_velocity else 0)
         high = [1.0] * (1 + N_JOINTS) + [VELOCITY_OBS_BOUND] * (N_JOINTS if include_velocity else 0)
@@ -83,6 +90,7 @@ class TrajectoryCorrectionEnv(gym.Env):
         self._obs = self.reference.observations(self.reference.tau, include_velocity)
         self._trajectory = self.reference.padded()
         self._index = 0
+        self._tau = 0.0
         self._steps = 0
 
     @property
@@ -96,10 +104,30 @@ class TrajectoryCorrectionEnv(gym.Env):
         sampling (the training-grid size M when None), M when time-ordered."""
         return episode_length(self.config, self.reference.size)
 
-    def _next_index(self) -> int:
-        if self.ordered:
-            return self._index + 1
-        return int(self.np_random.integers(self.reference.size))
+    def _draw(self) -> None:
+        """The next state of a random-t episode: a time from U(0, 1) or a grid point."""
+        if self.continuous:
+            self._tau = float(self.np_random.random())
+            self._index = int(self.reference.nearest_index(np.array(self._tau)))
+        else:
+            self._index = int(self.np_random.integers(self.reference.size))
+            self._tau = float(self.reference.tau[self._index])
+
+    def state(self) -> NDArray:
+        """The pending state, float32, shape (obs_dim,)."""
+        if self.continuous:
+            return self.reference.observations(np.array([self._tau]), self.include_velocity)[0]
+        return self._obs[self._index].copy()
+
+    @property
+    def pending_tau(self) -> float:
+        """Normalised time of the pending state."""
+        return self._tau
+
+    @property
+    def pending_index(self) -> int:
+        """Grid index of the pending state (the nearest one under continuous sampling)."""
+        return self._index
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -111,13 +139,17 @@ class TrajectoryCorrectionEnv(gym.Env):
             options: unused.
 
         Returns:
-            The first state, float32, shape (obs_dim,), and ``{"grid_index": i}``.
+            The first state, float32, shape (obs_dim,), and ``{"grid_index": i}`` (the nearest
+            grid point under continuous sampling).
         """
         super().reset(seed=seed)
         self._trajectory = self.reference.padded()
         self._steps = 0
-        self._index = 0 if self.ordered else int(self.np_random.integers(self.reference.size))
-        return self._obs[self._index].copy(), {"grid_index": self._index}
+        if self.ordered:
+            self._index, self._tau = 0, 0.0
+        else:
+            self._draw()
+        return self.state(), {"grid_index": self._index}
 
     def step(self, action: NDArray) -> tuple[NDArray, float, bool, bool, dict[str, Any]]:
         """Apply one correction; see the module docstring for the reward and episode end.
@@ -127,16 +159,24 @@ class TrajectoryCorrectionEnv(gym.Env):
 
         Returns:
             The next state (float32, shape (obs_dim,)), the reward, terminated, truncated, and
-            ``info`` with the grid index, the corrected time τ' and every unweighted reward term.
+            ``info`` with the grid index, the state's time τ, the corrected time τ' and every
+            unweighted reward term.
         """
         i = self._index
         ref = self.reference
         a = np.clip(np.asarray(action, dtype=float)[None, :], -1.0, 1.0)
-        tau = ref.tau[i : i + 1]
+        index = np.array([i])
+        tau = np.array([self._tau]) if self.continuous else ref.tau[i : i + 1]
         tau_new, q = apply_action(ref, tau, a, self.config.env)
-        self._trajectory[i + GHOSTS] = q[0]
-        vel, acc, jerk = self.stencils.apply(self._trajectory, i)
-        batch = Interactions(np.array([i]), tau, tau_new, q, a, vel[None], acc[None], jerk[None])
+        reference_q = ref.angles_at_states(index, tau, self.continuous)
+        node_q = q + (ref.q_grid[index] - reference_q)  # q itself on the grid
+        self._trajectory[i + GHOSTS] = node_q[0]
+        nodes = self._trajectory[self.stencils.index[i]]
+        nodes[CENTRE] = q[0]
+        t = tau * ref.duration if self.continuous else None
+        vel, acc, jerk = self.stencils.apply_nodes(index, nodes[None], t)[0]
+        batch = Interactions(index, tau, tau_new, q, a, vel[None], acc[None], jerk[None],
+                             reference_q, node_q)  # fmt: skip
         result = self.reward(batch)
         self._steps += 1
         terminated = bool(result.terminal[0])
@@ -144,13 +184,15 @@ class TrajectoryCorrectionEnv(gym.Env):
         if self.ordered:
             terminated = terminated or i == ref.size - 1
             self._index = min(i + 1, ref.size - 1)
+            self._tau = float(ref.tau[self._index])
         else:
             truncated = self._steps >= self.episode_length
-            self._index = self._next_index()
+            self._draw()
         terms = {name: float(value[0]) for name, value in result.terms.items()}
-        info = {"grid_index": i, "tau": float(tau_new[0]), "terms": terms}
+        info = {"grid_index": i, "state_tau": float(tau[0]), "tau": float(tau_new[0]),
+                "terms": terms}  # fmt: skip
         reward = float(result.total[0])
-        return self._obs[self._index].copy(), reward, terminated, truncated, info
+        return self.state(), reward, terminated, truncated, info
 
 
 def episode_length(config: PPOConfig, grid_size: int) -> int:

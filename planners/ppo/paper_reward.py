@@ -92,10 +92,12 @@ def key_three_stage(
 class PaperReward:
     """The printed reward of one trial on batches: eq. 7's four terms plus B(s) of eq. 16.
 
-    R_key applies at a keypoint's grid point (the training grid holds every keypoint), with Δq
-    the Euclidean norm of the corrected pose minus the keypoint [rad]; elsewhere it is 0. B(s)
-    applies at the final keypoint's grid point. V_safe and V_max are the means over joints of
-    the limits' per-joint values times ``v_safe_scale`` and ``v_max_scale``.
+    R_key applies at a keypoint's grid point (the training grid holds every keypoint; under
+    continuous sampling, a state whose nearest grid point is the keypoint's), with Δq the
+    Euclidean norm of the corrected pose there (``Interactions.node_q``) minus the keypoint
+    [rad]; elsewhere it is 0. B(s) applies at the final keypoint's grid point. V_safe and V_max
+    are the means over joints of the limits' per-joint values times ``v_safe_scale`` and
+    ``v_max_scale``.
 
     Args:
         config: the printed reward's constants.
@@ -117,13 +119,13 @@ class PaperReward:
         c = self.config
         i = np.asarray(batch.grid_index)
         q = batch.q
-        err = q - self.keys.q[i]
+        err = batch.node_q - self.keys.q[i]
         speed, exceeded = mean_speed_barrier(batch.velocity, c.alpha3, c.beta, self.v_safe,
                                              self.v_max, c.velocity_penalty)  # fmt: skip
         key = key_three_stage(np.linalg.norm(err, axis=-1), c.gamma1, c.k1, c.gamma2, c.gamma3,
                               c.delta1, c.delta2)  # fmt: skip
         terms = {
-            "track": track_l1(q - self.reference.q_grid[i], c.alpha1),
+            "track": track_l1(q - batch.reference_q, c.alpha1),
             "smooth": smooth_exp(batch.acceleration, batch.jerk, c.alpha2, c.lam, c.eta),
             "velocity": speed,
             "key": np.where(self.keys.is_keypoint[i], key, 0.0),

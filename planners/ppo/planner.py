@@ -63,7 +63,9 @@ class PPOPlanner(Planner):
         profile: ``"quick"`` (default) or ``"paper"`` (Table 1's budget, 3 seeds).
         ablation: a Table 4 reward (``"tracking"``, ``"tracking+smooth+jerk"``,
             ``"tracking+smooth+jerk+velocity"``, ``"full"``).
-        sampling: ``"random"`` (Algorithm 1 line 8) or ``"ordered"``; None keeps the profile's.
+        sampling: ``"continuous"`` (Algorithm 1 line 8's t ~ U(0, 1)), ``"random"`` (t drawn
+            from the training grid) or ``"ordered"``; None keeps the profile's (continuous for
+            the printed method, grid times for the reconstruction).
         reward: reconstructed-reward weights and thresholds to change (fields of
             :class:`RewardConfig`, e.g. ``{"w_jerk": 2.0}``), applied on top of the ablation's;
             what ``trajbench sweep`` varies.

@@ -33,9 +33,14 @@ STENCIL_OFFSETS = np.arange(-GHOSTS, 3)
 
 STENCIL_NODES: dict[str, tuple[NDArray, NDArray, NDArray]] = {
     "random": (np.arange(-1, 2), np.arange(-1, 2), np.arange(-2, 3)),
+    "continuous": (np.arange(-1, 2), np.arange(-1, 2), np.arange(-2, 3)),
     "ordered": (np.arange(-1, 1), np.arange(-2, 1), np.arange(-3, 1)),
 }
-"""Per sampling mode, the offsets of the velocity, acceleration and jerk stencils."""
+"""Per sampling mode, the offsets of the velocity, acceleration and jerk stencils (under
+continuous sampling, around the nearest grid point, whose node is the sample's own time)."""
+
+CENTRE = int(np.flatnonzero(STENCIL_OFFSETS == 0)[0])
+"""Column of offset 0 (the state's own node) in a stencil's nodes."""
 
 LINE16_BOUND = np.pi / 2
 """Algorithm 1 line 16 clips the corrected angle to ± this bound (in the units of its reading)."""
@@ -44,23 +49,27 @@ VELOCITY_OBS_BOUND = 1.0
 """Normalised velocities θ̇ / v_max in the state are clipped to ± this bound."""
 
 
-def fd_weights(nodes: NDArray, x0: float, order: int) -> NDArray:
+def fd_weights(nodes: NDArray, x0: float | NDArray, order: int) -> NDArray:
     """Finite-difference weights of the ``order``-th derivative at ``x0`` over ``nodes`` [s].
 
     :func:`trajbench.types.stencil_weights` on the nodes' offsets from ``x0`` in units of their
     largest distance (so it works on the non-uniform grid of unequal keypoint intervals).
 
     Args:
-        nodes: abscissae [s], shape (n,), distinct, n > order.
-        x0: where the derivative is wanted [s].
+        nodes: abscissae [s], shape (n,), distinct, n > order; or a stack (..., n) of stencils.
+        x0: where the derivative is wanted [s]: a number, or shape (...) for a stack.
         order: derivative order (1 velocity, 2 acceleration, 3 jerk).
 
     Returns:
-        Weights, shape (n,), in units of 1/s^order.
+        Weights, the shape of ``nodes``, in units of 1/s^order.
     """
-    d = np.asarray(nodes, dtype=float) - x0
-    scale = float(np.max(np.abs(d))) or 1.0
-    return stencil_weights(d / scale, order) / scale**order
+    d = np.asarray(nodes, dtype=float) - np.asarray(x0, dtype=float)[..., None]
+    if d.ndim == 1:
+        scale = float(np.max(np.abs(d))) or 1.0
+        return stencil_weights(d / scale, order) / scale**order
+    spread = np.max(np.abs(d), axis=-1, keepdims=True)
+    spread = np.where(spread > 0, spread, 1.0)
+    return stencil_weights(d / spread, order) / spread**order
 
 
 @dataclass(frozen=True)
@@ -68,30 +77,52 @@ class Stencils:
     """Derivative stencils on the padded grid: indices (M, n) and weights (3, M, n).
 
     ``weights[0]`` gives velocity [1/s], ``[1]`` acceleration [1/s²], ``[2]`` jerk [1/s³].
+    Under continuous sampling (``times`` given) a stencil sits on the nearest grid point's
+    neighbours with its centre node moved to the state's own time, and its weights are solved
+    for that time (:meth:`weights_at`).
+
+    Attributes:
+        index: padded-grid positions of each grid point's nodes, int, shape (M, 6).
+        weights: the weights at the grid points themselves, shape (3, M, 6).
+        times: times [s] of the padded grid, shape (M + 6,), under continuous sampling; else
+            None.
+        nodes: the offsets of the velocity, acceleration and jerk stencils.
     """
 
     index: NDArray
     weights: NDArray
+    times: NDArray | None = None
+    nodes: tuple[NDArray, NDArray, NDArray] = STENCIL_NODES["random"]
 
-    def apply(self, values: NDArray, i: int) -> NDArray:
-        """Velocity, acceleration and jerk at grid point ``i``, shape (3, 4).
-
-        Args:
-            values: positions [rad] on the padded grid, shape (M + 2 * GHOSTS, 4).
-            i: grid index (unpadded).
-        """
-        return self.weights[:, i, :] @ values[self.index[i]]
-
-    def apply_nodes(self, i: NDArray, node_values: NDArray) -> NDArray:
-        """Velocity, acceleration and jerk at many grid points at once, shape S + (3, 4).
+    def weights_at(self, i: NDArray, t: NDArray | None = None) -> NDArray:
+        """The weights of the stencils of states at grid points ``i``, shape S + (3, 6).
 
         Args:
-            i: grid indices (unpadded), int, any shape S.
-            node_values: positions [rad] at each point's stencil nodes ``index[i]`` (offsets
-                :data:`STENCIL_OFFSETS`), shape S + (6, 4).
+            i: nearest grid indices (unpadded), int, any shape S.
+            t: the states' own times [s], shape S (continuous sampling only; the grid points'
+                times when None).
         """
-        w = np.moveaxis(self.weights[:, i, :], 0, -2)  # S + (3, 6)
-        return w @ node_values
+        if self.times is None or t is None:
+            return np.moveaxis(self.weights[:, i, :], 0, -2)
+        at = self.times[self.index[i]]  # S + (6,)
+        at[..., CENTRE] = t
+        out = np.zeros((*np.shape(i), 3, STENCIL_OFFSETS.size))
+        for order, offsets in enumerate(self.nodes, start=1):
+            cols = np.searchsorted(STENCIL_OFFSETS, offsets)
+            out[..., order - 1, cols] = fd_weights(at[..., cols], t, order)
+        return out
+
+    def apply_nodes(self, i: NDArray, node_values: NDArray, t: NDArray | None = None) -> NDArray:
+        """Velocity, acceleration and jerk of many states at once, shape S + (3, 4).
+
+        Args:
+            i: grid indices (unpadded; the nearest under continuous sampling), int, shape S.
+            node_values: positions [rad] at each state's stencil nodes ``index[i]`` (offsets
+                :data:`STENCIL_OFFSETS`; the centre holds the state's own angles), shape
+                S + (6, 4).
+            t: the states' own times [s], shape S, under continuous sampling.
+        """
+        return self.weights_at(i, t) @ node_values
 
 
 def rest_spline(keypoints: Keypoints) -> BSpline:
@@ -201,7 +232,8 @@ class NormalisedReference:
         ``"random"``: central: velocity and acceleration over i-1..i+1, jerk over i-2..i+2
         (neighbours hold the latest correction made there in the episode, else Q_ref).
         ``"ordered"``: backward over the episode's own past: velocity over i-1..i, acceleration
-        over i-2..i, jerk over i-3..i.
+        over i-2..i, jerk over i-3..i. ``"continuous"``: the central stencils of the nearest
+        grid point, their centre moved to the state's time (:meth:`Stencils.weights_at`).
         """
         nodes = STENCIL_NODES[sampling]
         index = np.arange(self.size)[:, None] + GHOSTS + STENCIL_OFFSETS[None, :]
@@ -212,7 +244,30 @@ class NormalisedReference:
             for i in range(self.size):
                 at = times[index[i, cols]]
                 weights[order - 1, i, cols] = fd_weights(at, times[i + GHOSTS], order)
-        return Stencils(index, weights)
+        return Stencils(index, weights, times if sampling == "continuous" else None, nodes)
+
+    def nearest_index(self, tau: NDArray) -> NDArray:
+        """The training-grid point nearest to each normalised time (the lower one on a tie).
+
+        Args:
+            tau: normalised times in [0, 1], any shape.
+
+        Returns:
+            Grid indices, int, the shape of ``tau``.
+        """
+        tau = np.asarray(tau, dtype=float)
+        upper = np.clip(np.searchsorted(self.tau, tau), 1, self.size - 1)
+        lower = upper - 1
+        closer_up = np.abs(self.tau[upper] - tau) < np.abs(tau - self.tau[lower])
+        return np.where(closer_up, upper, lower).astype(np.int64)
+
+    def angles_at_states(self, i: NDArray, tau: NDArray, continuous: bool) -> NDArray:
+        """Q_ref [rad] at the states: on the grid (``q_grid[i]``), or at their own times
+        ``tau`` under continuous sampling; shape S + (4,) for ``i`` of shape S."""
+        if not continuous:
+            return self.q_grid[i]
+        tau = np.asarray(tau, dtype=float)
+        return self.angles(tau.ravel()).reshape((*tau.shape, N_JOINTS))
 
 
 def apply_action(

@@ -156,7 +156,8 @@ class Interactions:
     by its finite-difference rule (``docs/ppo.md`` §2.1).
 
     Attributes:
-        grid_index: training-grid index of each state, int, shape S.
+        grid_index: training-grid index of each state (the nearest grid point under continuous
+            sampling), int, shape S.
         tau: the state's normalised time t / T, shape S.
         tau_corrected: the corrected normalised time τ' = clip(τ + Δτ, 0, 1), shape S.
         q: corrected joint angles [rad], shape S + (4,).
@@ -164,6 +165,11 @@ class Interactions:
         velocity: joint velocities [rad/s], shape S + (4,).
         acceleration: joint accelerations [rad/s²], shape S + (4,).
         jerk: joint jerks [rad/s³], shape S + (4,).
+        reference_q: Q_ref at the state's time [rad], shape S + (4,): what R_track compares
+            ``q`` with.
+        node_q: the corrected trajectory at the grid point ``grid_index`` [rad], shape S + (4,):
+            ``q`` itself on the grid; under continuous sampling Q_ref there plus the state's
+            correction ``q - reference_q`` (``docs/ppo.md`` §2.1). The keypoint terms use it.
     """
 
     grid_index: NDArray
@@ -174,6 +180,24 @@ class Interactions:
     velocity: NDArray
     acceleration: NDArray
     jerk: NDArray
+    reference_q: NDArray
+    node_q: NDArray
+
+    @classmethod
+    def at_grid_points(
+        cls,
+        reference: NormalisedReference,
+        grid_index: NDArray,
+        q: NDArray,
+        action: NDArray,
+        velocity: NDArray,
+        acceleration: NDArray,
+        jerk: NDArray,
+    ) -> Interactions:
+        """Interactions whose states are grid points, with τ' = τ (shapes as the attributes)."""
+        i = np.asarray(grid_index)
+        tau = reference.tau[i]
+        return cls(i, tau, tau, q, action, velocity, acceleration, jerk, reference.q_grid[i], q)
 
     def __post_init__(self) -> None:
         shape = np.shape(self.grid_index)
@@ -185,6 +209,8 @@ class Interactions:
             "velocity": (*shape, N_JOINTS),
             "acceleration": (*shape, N_JOINTS),
             "jerk": (*shape, N_JOINTS),
+            "reference_q": (*shape, N_JOINTS),
+            "node_q": (*shape, N_JOINTS),
         }
         for name, want in expected.items():
             got = np.shape(getattr(self, name))
@@ -282,13 +308,13 @@ class Reward:
         q = batch.q
         barrier, exceeded = velocity_barrier(batch.velocity, lim.v_safe, lim.v_max,
                                              c.velocity_penalty)  # fmt: skip
-        err = q - self.keys.q[i]
+        err = batch.node_q - self.keys.q[i]
         on_key = self.keys.is_keypoint[i]
         key = keypoint_reward(err, c.key_hit_tol, c.key_near_tol, c.key_hit, c.key_miss)
         bonus = arrival_bonus(err, c.arrival_tol, c.arrival_bonus)
         zeros = np.zeros(i.shape)
         terms = {
-            "track": tracking_reward(q - self.reference.q_grid[i], c.track_scale, c.track_delta),
+            "track": tracking_reward(q - batch.reference_q, c.track_scale, c.track_delta),
             "key": np.where(on_key, key, 0.0),
             "smooth": smoothness_reward(
                 batch.acceleration, batch.jerk, lim.a_max, lim.j_max, c.eta

@@ -51,13 +51,17 @@ def _other_keypoints() -> Keypoints:
 def _one_at_a_time(env: TrajectoryCorrectionEnv, seed: int, actions: np.ndarray) -> dict:
     """Step ``env`` through ``actions`` with stable-baselines3's automatic reset."""
     env.reset(seed=seed)
-    out: dict[str, list] = {"grid": [], "next": [], "reward": [], "terminated": [],
-                            "truncated": [], "start": [], "terms": []}  # fmt: skip
+    out: dict[str, list] = {"grid": [], "tau": [], "next": [], "next_tau": [], "reward": [],
+                            "terminated": [], "truncated": [], "start": [],
+                            "terms": []}  # fmt: skip
     start = True
     for action in actions:
         obs, reward, terminated, truncated, info = env.step(action)
         out["grid"].append(info["grid_index"])
-        out["next"].append(int(np.flatnonzero((env.grid_observations == obs).all(1))[0]))
+        out["tau"].append(info["state_tau"])
+        out["next"].append(env.pending_index)
+        out["next_tau"].append(env.pending_tau)
+        assert_array_equal(obs, env.state())
         out["reward"].append(reward)
         out["terminated"].append(terminated)
         out["truncated"].append(truncated)
@@ -70,7 +74,7 @@ def _one_at_a_time(env: TrajectoryCorrectionEnv, seed: int, actions: np.ndarray)
 
 
 @pytest.mark.parametrize("variant", ["paper", "reconstructed"])
-@pytest.mark.parametrize("sampling", ["random", "ordered"])
+@pytest.mark.parametrize("sampling", ["continuous", "random", "ordered"])
 @pytest.mark.parametrize("v_scale", [1.0, 0.12], ids=["limits", "slow-v_max"])
 def test_batched_env_gives_the_one_at_a_time_rewards(
     profile_limits, sampling, v_scale, variant
@@ -78,7 +82,7 @@ def test_batched_env_gives_the_one_at_a_time_rewards(
     limits = replace(
         profile_limits, v_max=profile_limits.v_max * v_scale, v_safe=profile_limits.v_safe * v_scale
     )
-    length = 23 if sampling == "random" else None
+    length = None if sampling == "ordered" else 23
     env = EnvConfig(sampling=sampling, substeps=2, episode_length=length)
     config = with_variant(PPOConfig(env=env), variant)
     trials = [synthetic_keypoints(), _other_keypoints()]
@@ -91,10 +95,12 @@ def test_batched_env_gives_the_one_at_a_time_rewards(
     batched = BatchedCorrectionEnv([p for p, _ in copies], [s for _, s in copies])
     parts = []
     for begin, n in zip(np.cumsum([0, *chunks[:-1]]), chunks, strict=True):
-        parts.append(batched.run(n, lambda g, b=begin, n=n: actions[:, b : b + n]))
+        parts.append(batched.run(n, lambda g, t, b=begin, n=n: actions[:, b : b + n]))
     got = {
         "grid": np.concatenate([p.grid_index for p in parts], 1),
+        "tau": np.concatenate([p.tau for p in parts], 1),
         "next": np.concatenate([p.next_grid_index for p in parts], 1),
+        "next_tau": np.concatenate([p.next_tau for p in parts], 1),
         "reward": np.concatenate([p.rewards for p in parts], 1),
         "terminated": np.concatenate([p.terminated for p in parts], 1),
         "truncated": np.concatenate([p.truncated for p in parts], 1),
@@ -104,7 +110,7 @@ def test_batched_env_gives_the_one_at_a_time_rewards(
     for c, (problem, seed) in enumerate(copies):
         fresh = TrajectoryCorrectionEnv(problem.reference.keypoints, limits, config)
         want = _one_at_a_time(fresh, seed, actions[c])
-        for key in ("grid", "next", "terminated", "truncated", "start"):
+        for key in ("grid", "tau", "next", "next_tau", "terminated", "truncated", "start"):
             assert_array_equal(got[key][c], want[key], err_msg=f"copy {c}: {key}")
         assert_allclose(got["reward"][c], want["reward"], rtol=0, atol=REWARD_TOL,
                         err_msg=f"copy {c}: rewards")  # fmt: skip
@@ -123,7 +129,7 @@ def test_batched_env_checks_its_inputs(profile_limits) -> None:
         BatchedCorrectionEnv([env], [1, 2])
     batched = BatchedCorrectionEnv([env], [1])
     with pytest.raises(InputError, match="expected"):
-        batched.run(4, lambda g: np.zeros((1, 3, 5)))
+        batched.run(4, lambda g, t: np.zeros((1, 3, 5)))
 
 
 def test_advantages_are_stable_baselines3s() -> None:
@@ -146,16 +152,19 @@ def test_advantages_are_stable_baselines3s() -> None:
         assert_array_equal(got[:, c], buffer.advantages[:, 0], err_msg=f"copy {c}")
 
 
-def _learners(profile_limits, seeds=(0, 1)) -> tuple[list[_Learner], BatchedCorrectionEnv]:
-    config = make_config("test")
+def _learners(
+    profile_limits, seeds=(0, 1), sampling="continuous"
+) -> tuple[list[_Learner], BatchedCorrectionEnv]:
+    config = make_config("test", sampling=sampling)
     problem = TrajectoryCorrectionEnv(synthetic_keypoints(), profile_limits, config)
     learners = [_Learner.build(problem, config, s) for s in seeds]
     return learners, BatchedCorrectionEnv([problem] * len(seeds), list(seeds))
 
 
-def test_rollout_buffer_holds_the_policys_log_probs_and_values(profile_limits) -> None:
+@pytest.mark.parametrize("sampling", ["continuous", "random"])
+def test_rollout_buffer_holds_the_policys_log_probs_and_values(profile_limits, sampling) -> None:
     with deterministic_torch():
-        learners, env = _learners(profile_limits)
+        learners, env = _learners(profile_limits, sampling=sampling)
         _collect(learners, env, 32)
         for learner in learners:
             buffer, policy = learner.model.rollout_buffer, learner.model.policy
@@ -166,12 +175,16 @@ def test_rollout_buffer_holds_the_policys_log_probs_and_values(profile_limits) -
             assert_allclose(log_prob.numpy(), buffer.log_probs[:, 0], atol=POLICY_TOL,
                             err_msg="the first epoch's ratio is 1")  # fmt: skip
             assert_allclose(values.numpy()[:, 0], buffer.values[:, 0], atol=POLICY_TOL)
-            assert len(np.unique(buffer.observations[:, 0, 0])) < buffer.buffer_size
+            distinct = len(np.unique(buffer.observations[:, 0, 0]))
+            if sampling == "random":
+                assert distinct < buffer.buffer_size, "grid times repeat"
+            else:
+                assert distinct == buffer.buffer_size, "times from U(0, 1) do not"
 
 
 def test_shared_state_evaluation_equals_the_plain_one(profile_limits) -> None:
     with deterministic_torch():
-        learners, env = _learners(profile_limits, seeds=(2,))
+        learners, env = _learners(profile_limits, seeds=(2,), sampling="random")
         _collect(learners, env, 32)
         policy = learners[0].model.policy
         buffer = learners[0].model.rollout_buffer
@@ -275,7 +288,7 @@ def test_a_batched_reward_serves_both_environments_and_training(profile_limits) 
     one = TrajectoryCorrectionEnv(kp, profile_limits, config, reward=_correction_cost)
     want = _one_at_a_time(one, 6, actions[0])
     problem = TrajectoryCorrectionEnv(kp, profile_limits, config, reward=_correction_cost)
-    rollout = BatchedCorrectionEnv([problem], [6]).run(40, lambda g: actions)
+    rollout = BatchedCorrectionEnv([problem], [6]).run(40, lambda g, t: actions)
     assert_allclose(rollout.rewards[0], want["reward"], rtol=0, atol=REWARD_TOL)
     assert set(rollout.terms) == {"cost"}
     trained = train(kp, profile_limits, config=make_config("test"), seed=0, reward=_correction_cost)

@@ -16,7 +16,7 @@ from tests.planners.ppo.cases import DURATION, K, synthetic_keypoints
 from trajbench.curves import reference_spline
 from trajbench.planners.ppo.config import JOINT_STEP_MAX, EnvConfig, PPOConfig, with_variant
 from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
-from trajbench.planners.ppo.reference import NormalisedReference, apply_action
+from trajbench.planners.ppo.reference import CENTRE, NormalisedReference, apply_action
 from trajbench.types import Keypoints
 
 
@@ -30,7 +30,7 @@ def _config(sampling: str, include_velocity: bool = False, variant: str = "paper
     return with_variant(PPOConfig(env=env), variant)
 
 
-@pytest.mark.parametrize("sampling", ["random", "ordered"])
+@pytest.mark.parametrize("sampling", ["continuous", "random", "ordered"])
 @pytest.mark.parametrize("include_velocity", [False, True])
 def test_check_env_passes(keypoints, profile_limits, sampling, include_velocity) -> None:
     env = TrajectoryCorrectionEnv(keypoints, profile_limits, _config(sampling, include_velocity))
@@ -150,6 +150,57 @@ def test_stencils_are_minimal_and_exact_on_polynomials(keypoints, profile_limits
         outside = [offsets.index(o) for o in offsets if o not in keep]
         assert (stencils.weights[order][:, outside] == 0).all(), f"order {order + 1} stencil"
     for i in (0, 5, ref.size - 1):
-        assert stencils.apply(column(3 * t - 1), i)[0] == pytest.approx(np.full(4, 3.0))
-        assert stencils.apply(column(t**2 / 2), i)[1] == pytest.approx(np.ones(4), rel=1e-7)
-        assert stencils.apply(column(t**3 / 6), i)[2] == pytest.approx(np.ones(4), rel=1e-6)
+        assert _derivatives(stencils, column(3 * t - 1), i)[0] == pytest.approx(np.full(4, 3.0))
+        assert _derivatives(stencils, column(t**2 / 2), i)[1] == pytest.approx(np.ones(4), rel=1e-7)
+        assert _derivatives(stencils, column(t**3 / 6), i)[2] == pytest.approx(np.ones(4), rel=1e-6)
+
+
+def _derivatives(stencils, values: np.ndarray, i: int) -> np.ndarray:
+    """Velocity, acceleration and jerk (3, 4) at grid point i of padded-grid values (M + 6, 4)."""
+    return stencils.apply_nodes(np.array([i]), values[stencils.index[i]][None])[0]
+
+
+def test_continuous_stencils_sit_at_the_states_own_time(keypoints, profile_limits) -> None:
+    """Under t ~ U(0, 1) a stencil is its nearest grid point's with the centre node at the
+    state's time: exact on polynomials there, and the grid stencil at a grid time."""
+    ref = NormalisedReference(keypoints, profile_limits, substeps=3)
+    stencils = ref.stencils("continuous")
+    grid = ref.stencils("random")
+    tau = np.array([0.0, 0.013, 0.2571, 0.5, 0.77777, 0.999, 1.0])
+    i = ref.nearest_index(tau)
+    assert (np.abs(ref.tau[i] - tau) <= np.diff(ref.tau).max() / 2 + 1e-12).all()
+    t = tau * ref.duration
+    at = ref.padded_times[stencils.index[i]]
+    at[:, CENTRE] = t
+    for order, poly in enumerate((lambda x: 3 * x - 1, lambda x: x**2 / 2, lambda x: x**3 / 6)):
+        values = np.repeat(poly(at)[..., None], 4, axis=-1)
+        got = stencils.apply_nodes(i, values, t)[:, order]
+        assert_allclose(got, np.full((tau.size, 4), [3.0, 1.0, 1.0][order]), rtol=1e-6,
+                        err_msg=f"order {order + 1}")  # fmt: skip
+    on_grid = np.array([0, 4, ref.size - 1])
+    assert_allclose(stencils.weights_at(on_grid, ref.tau[on_grid] * ref.duration),
+                    grid.weights_at(on_grid), rtol=1e-9, atol=1e-6)  # fmt: skip
+
+
+def test_continuous_episode_draws_times_from_the_unit_interval(keypoints, profile_limits) -> None:
+    env = TrajectoryCorrectionEnv(keypoints, profile_limits, _config("continuous"))
+    env.reset(seed=3)
+    taus, terms = [], []
+    for _ in range(400):
+        state = env.state()
+        _, _, terminated, truncated, info = env.step(np.zeros(5, dtype=np.float32))
+        assert state[0] == np.float32(info["state_tau"]), "the state holds its own time"
+        assert info["grid_index"] == env.reference.nearest_index(info["state_tau"])
+        taus.append(info["state_tau"])
+        terms.append(info["terms"])
+        if terminated or truncated:
+            env.reset()
+    assert len(set(taus)) == len(taus) and min(taus) >= 0 and max(taus) < 1
+    on_key = [tm["key"] for tm, tau in zip(terms, taus, strict=True)
+              if env.reference.nearest_index(tau) in env.reference.keypoint_index]  # fmt: skip
+    assert on_key and min(on_key) == pytest.approx(env.config.paper_reward.gamma1), (
+        "a zero correction held over a keypoint's cell hits the keypoint"
+    )
+    env.reset(seed=3)
+    again = [env.step(np.zeros(5, dtype=np.float32))[4]["state_tau"] for _ in range(5)]
+    assert again == taus[:5], "the same seed draws the same times"

@@ -127,9 +127,8 @@ def test_fd_weights_match_textbook_stencils() -> None:
 
 def _one(reward: Reward, grid_index: int, q: np.ndarray, derivs: np.ndarray) -> RewardBatch:
     """The reward of one interaction at ``grid_index`` with angles q and (v, a, j) = derivs."""
-    tau = reward.reference.tau[[grid_index]]
-    batch = Interactions(np.array([grid_index]), tau, tau, q[None], np.zeros((1, 5)),
-                         *(d[None] for d in derivs))  # fmt: skip
+    batch = Interactions.at_grid_points(reward.reference, np.array([grid_index]), q[None],
+                                        np.zeros((1, 5)), *(d[None] for d in derivs))  # fmt: skip
     return reward(batch)
 
 
@@ -173,8 +172,8 @@ def test_reward_of_a_batch_is_the_reward_of_each_interaction() -> None:
     grid = rng.integers(reward.reference.size, size=shape)
     q = reward.reference.q_grid[grid] + rng.normal(0, 0.02, (*shape, 4))
     derivs = [rng.normal(0, 1, (*shape, 4)) * s for s in (limits.v_max, limits.a_max, limits.j_max)]
-    batch = reward(Interactions(grid, reward.reference.tau[grid], reward.reference.tau[grid], q,
-                                np.zeros((*shape, 5)), *derivs))  # fmt: skip
+    batch = reward(Interactions.at_grid_points(reward.reference, grid, q, np.zeros((*shape, 5)),
+                                               *derivs))  # fmt: skip
     assert batch.total.shape == shape and batch.terminal.any() and not batch.terminal.all()
     for i, j in np.ndindex(*shape):
         one = _one(reward, int(grid[i, j]), q[i, j], np.stack([d[i, j] for d in derivs]))
@@ -216,6 +215,6 @@ def test_reward_batches_check_their_shapes() -> None:
 
     with pytest.raises(InputError, match=r"interactions\.q"):
         Interactions(np.zeros(3, int), np.zeros(3), np.zeros(3), np.zeros((3, 3)),
-                     np.zeros((3, 5)), *(np.zeros((3, 4)),) * 3)  # fmt: skip
+                     np.zeros((3, 5)), *(np.zeros((3, 4)),) * 5)  # fmt: skip
     with pytest.raises(InputError, match=r"reward\.terminal"):
         RewardBatch(np.zeros(3), {"track": np.zeros(3)}, np.zeros(2, bool))
