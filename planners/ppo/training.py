@@ -191,7 +191,7 @@ def build_model(env: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> t
         "activation_fn": _ACTIVATIONS[p.activation],
         "log_std_init": p.log_std_init,
         "log_std_bounds": p.log_std_bounds,
-        "share_states": p.loop == "batched",
+        "share_states": p.loop == "batched" and config.env.sampling != "continuous",
     }
     if p.fused_adam:
         policy_kwargs["optimizer_kwargs"] = {"eps": ADAM_EPS, "fused": True}
