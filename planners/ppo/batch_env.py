@@ -216,8 +216,8 @@ class BatchedCorrectionEnv:
         problem = copy.problem
         size = problem.reference.size
         length = problem.episode_length
-        grid = np.empty(n)
-        nxt = np.empty(n)
+        draws = np.empty(n)  # each state's draw (see _Copy.index)
+        next_draws = np.empty(n)
         begin = np.empty(n, dtype=np.int64)
         ended = np.zeros(n, dtype=bool)
         terminated = np.zeros(n, dtype=bool)
@@ -227,26 +227,26 @@ class BatchedCorrectionEnv:
         stream, pointer, index, steps = copy.stream, copy.pointer, copy.index, copy.steps
         episode_at = -1
         for k in range(n):
-            grid[k] = index
+            draws[k] = index
             begin[k] = episode_at
             steps += 1
             if problem.ordered:
                 terminated[k] = k in early or index == size - 1
-                nxt[k] = min(index + 1, size - 1)
+                next_draws[k] = min(index + 1, size - 1)
                 index = 0.0 if terminated[k] else index + 1
             else:
                 terminated[k] = k in early
                 truncated[k] = steps >= length
                 pointer += 1  # the step's own draw: the state it returns
-                nxt[k] = stream[pointer]
+                next_draws[k] = stream[pointer]
                 if terminated[k] or truncated[k]:
                     pointer += 1  # the automatic reset draws again
                 index = float(stream[pointer])
             ended[k] = terminated[k] or truncated[k]
             if ended[k]:
                 steps, episode_at = 0, k + 1
-        grid_index, tau = _states(problem, grid)
-        next_index, next_tau = _states(problem, nxt)
+        grid_index, tau = _states(problem, draws)
+        next_index, next_tau = _states(problem, next_draws)
         return _Plan(grid_index, tau, next_index, next_tau, begin, ended, terminated, truncated,
                      pointer, index, steps)  # fmt: skip
 
