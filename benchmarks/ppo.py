@@ -12,6 +12,10 @@
   stepwise loop's seed-to-seed spread; ``--reference-seed`` adds the stepwise loop with other
   seeds, which shows how often two sets of seeds of the same loop agree by that test.
 
+``floor`` prints the time the ``paper`` profile's update needs for its arithmetic alone: Table
+1's networks, forward, backward and Adam, in plain torch on one thread, times its gradient
+steps, for minibatches of 62 distinct states (t drawn from the grid) and 128 (t ~ U(0, 1)).
+
 ``full-run`` prints the wall time of ``trajbench run --planners ppo --profile paper`` over every
 trial of the dataset with 2 workers, and the peak memory of its processes.
 
@@ -36,6 +40,7 @@ Usage::
 
     taskset -c 1 python benchmarks/ppo.py targets --trials 5 --epochs 2,3,10 --reference-seed 1
     python benchmarks/ppo.py full-run
+    taskset -c 1 python benchmarks/ppo.py floor
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
     taskset -c 1 python benchmarks/ppo.py variants --profile quick --trials 6
@@ -671,6 +676,58 @@ def clip_readings(args: argparse.Namespace) -> None:
                   f"{1000 * keypoint_rmse(traj, kp)[1]:.1f} |")  # fmt: skip
 
 
+def seconds_per_step(nets: list[Any], optimiser: Any, x: Any, target: Any, repeats: int) -> float:
+    """Mean wall time [s] of one gradient step (forward of ``nets`` on ``x``, squared error to
+    ``target``, backward, ``optimiser.step``), after 50 steps of warm-up."""
+    import torch as th
+
+    def step() -> None:
+        loss = ((th.cat([net(x) for net in nets], dim=1) - target) ** 2).mean()
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+
+    for _ in range(50):
+        step()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        step()
+    return (time.perf_counter() - start) / repeats
+
+
+def arithmetic_floor(args: argparse.Namespace) -> None:
+    """The time Table 1's update needs for its arithmetic alone (``floor``): the actor and critic
+    MLPs of the ``paper`` profile, forward, backward and fused Adam on minibatches of ``rows``
+    states, in plain torch on one thread (no SB3, no rollouts), times the profile's gradient
+    steps (updates × seeds × epochs)."""
+    import torch as th
+
+    p = make_config("paper").ppo
+    steps = p.episodes * p.seeds * p.n_epochs * (p.n_steps // p.batch_size)
+    activation = {"relu": th.nn.ReLU, "tanh": th.nn.Tanh}[p.activation]
+
+    def mlp(width_in: int, width_out: int) -> th.nn.Sequential:
+        layers: list[th.nn.Module] = []
+        for width in p.net_arch:
+            layers += [th.nn.Linear(width_in, width), activation()]
+            width_in = width
+        return th.nn.Sequential(*layers, th.nn.Linear(width_in, width_out))
+
+    print(f"paper profile: net {p.net_arch} {p.activation}, {p.episodes} updates x {p.seeds} "
+          f"seeds x {p.n_epochs} epochs = {steps} gradient steps; {load_note()}")  # fmt: skip
+    with deterministic_torch():
+        for rows in (int(r) for r in args.rows.split(",")):
+            gen = th.Generator().manual_seed(args.seed)
+            actor, critic = mlp(1 + 4, 2 * 5), mlp(1 + 4, 1)  # mean and log σ heads; V
+            params = [*actor.parameters(), *critic.parameters()]
+            optimiser = th.optim.Adam(params, lr=p.learning_rate, fused=True)
+            x, target = th.rand(rows, 5, generator=gen), th.rand(rows, 11, generator=gen)
+            per = seconds_per_step([actor, critic], optimiser, x, target, args.repeats)
+            print(f"  {rows:4d} states per minibatch: {1e3 * per:.2f} ms per gradient step, "
+                  f"x {steps} = {per * steps:.1f} s")  # fmt: skip
+    print(f"at end: {load_note()}")
+
+
 def main() -> None:
     """Parse the command line and run one benchmark."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -727,6 +784,10 @@ def main() -> None:
     c.add_argument("--profile", choices=["quick", "paper"], default="quick")
     c.add_argument("--trials", type=int, default=3)
 
+    fl = sub.add_parser("floor", parents=[common], help="the update's arithmetic alone")
+    fl.add_argument("--rows", default="62,128", help="states per minibatch (distinct states)")
+    fl.add_argument("--repeats", type=int, default=1000)
+
     lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)
     lk.add_argument("--indices", required=True)
     lk.add_argument("--profile", required=True)
@@ -741,7 +802,7 @@ def main() -> None:
     args = parser.parse_args()
     commands = {"quality": quality, "targets": targets, "full-run": full_run,
                 "variants": variants, "sampling": sampling_modes, "sensitivity": sensitivity,
-                "clip": clip_readings,
+                "clip": clip_readings, "floor": arithmetic_floor,
                 "_train": train_worker, "_lockstep": lockstep_worker}  # fmt: skip
     commands[args.command](args)
 
