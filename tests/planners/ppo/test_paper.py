@@ -91,6 +91,19 @@ def test_time_correction_is_clipped_to_zero_one() -> None:
     assert_allclose(tau_new, [0.0, 1.0, 0.505], rtol=0, atol=1e-15)
 
 
+def test_the_printed_method_draws_t_from_the_unit_interval() -> None:
+    """Algorithm 1 line 8: t ~ U(0, 1) under the printed method, in both loops; the
+    reconstruction keeps grid times; an explicit sampling wins."""
+    assert make_config("paper").env.sampling == "continuous"
+    assert make_config("quick", loop="stepwise").env.sampling == "continuous"
+    assert make_config("quick", variant="reconstructed").env.sampling == "random"
+    assert make_config("paper", sampling="random").env.sampling == "random"
+    planner = make("ppo", profile="test", sampling="ordered")
+    assert planner.config.env.sampling == "ordered"
+    with pytest.raises(InputError, match="unknown sampling"):
+        EnvConfig(sampling="uniform")
+
+
 def test_joint_correction_is_clipped_to_0_087_rad() -> None:
     ref = _reference()
     env = EnvConfig(angle_amp=0.2, rest_ends=False, angle_clip="range")
