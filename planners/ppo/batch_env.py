@@ -317,11 +317,9 @@ class BatchedCorrectionEnv:
                                       problem.config.env)  # fmt: skip
             tau_new = tau_new.reshape(g.shape)
             q = q.reshape((*g.shape, N_JOINTS))
-            reference_q = ref.angles_at_states(g, tau, problem.continuous)
-            node_q = q + (ref.q_grid[g] - reference_q)  # q itself on the grid
+            reference_q, node_q = ref.held_correction(g, tau, q, problem.continuous)
             values = self._node_values(members, plans, g, q, node_q)
-            t = tau * ref.duration if problem.continuous else None
-            vel, acc, jerk = np.moveaxis(problem.stencils.apply_nodes(g, values, t), -2, 0)
+            vel, acc, jerk = np.moveaxis(problem.stencils.apply_nodes(g, values, tau), -2, 0)
             reward = problem.reward(
                 Interactions(g, tau, tau_new, q, a, vel, acc, jerk, reference_q, node_q)
             )

@@ -79,8 +79,7 @@ class TrajectoryCorrectionEnv(gym.Env):
         self.reward = self.reward_factory(config.reward, self.reference, self.arm)
         self.ordered = config.env.sampling == "ordered"
         self.continuous = config.env.sampling == "continuous"
-        self.include_velocity = config.env.include_velocity
-        include_velocity = config.env.include_velocity
+        self.include_velocity = include_velocity = config.env.include_velocity
         low = [0.0] * (1 + N_JOINTS) + [-VELOCITY_OBS_BOUND] * (N_JOINTS if include_velocity else 0)
         high = [1.0] * (1 + N_JOINTS) + [VELOCITY_OBS_BOUND] * (N_JOINTS if include_velocity else 0)
         self.observation_space = gym.spaces.Box(
@@ -168,13 +167,11 @@ class TrajectoryCorrectionEnv(gym.Env):
         index = np.array([i])
         tau = np.array([self._tau]) if self.continuous else ref.tau[i : i + 1]
         tau_new, q = apply_action(ref, tau, a, self.config.env)
-        reference_q = ref.angles_at_states(index, tau, self.continuous)
-        node_q = q + (ref.q_grid[index] - reference_q)  # q itself on the grid
+        reference_q, node_q = ref.held_correction(index, tau, q, self.continuous)
         self._trajectory[i + GHOSTS] = node_q[0]
         nodes = self._trajectory[self.stencils.index[i]]
         nodes[CENTRE] = q[0]
-        t = tau * ref.duration if self.continuous else None
-        vel, acc, jerk = self.stencils.apply_nodes(index, nodes[None], t)[0]
+        vel, acc, jerk = self.stencils.apply_nodes(index, nodes[None], tau)[0]
         batch = Interactions(index, tau, tau_new, q, a, vel[None], acc[None], jerk[None],
                              reference_q, node_q)  # fmt: skip
         result = self.reward(batch)

@@ -87,23 +87,26 @@ class Stencils:
         times: times [s] of the padded grid, shape (M + 6,), under continuous sampling; else
             None.
         nodes: the offsets of the velocity, acceleration and jerk stencils.
+        duration: the movement's duration T [s] (normalised time τ = t / T).
     """
 
     index: NDArray
     weights: NDArray
     times: NDArray | None = None
     nodes: tuple[NDArray, NDArray, NDArray] = STENCIL_NODES["random"]
+    duration: float = 1.0
 
-    def weights_at(self, i: NDArray, t: NDArray | None = None) -> NDArray:
+    def weights_at(self, i: NDArray, tau: NDArray | None = None) -> NDArray:
         """The weights of the stencils of states at grid points ``i``, shape S + (3, 6).
 
         Args:
             i: nearest grid indices (unpadded), int, any shape S.
-            t: the states' own times [s], shape S (continuous sampling only; the grid points'
-                times when None).
+            tau: the states' own normalised times, shape S; used under continuous sampling
+                only (a grid state's time is its grid point's), and None means the grid times.
         """
-        if self.times is None or t is None:
+        if self.times is None or tau is None:
             return np.moveaxis(self.weights[:, i, :], 0, -2)
+        t = np.asarray(tau, dtype=float) * self.duration
         at = self.times[self.index[i]]  # S + (6,)
         at[..., CENTRE] = t
         out = np.zeros((*np.shape(i), 3, STENCIL_OFFSETS.size))
@@ -112,7 +115,7 @@ class Stencils:
             out[..., order - 1, cols] = fd_weights(at[..., cols], t, order)
         return out
 
-    def apply_nodes(self, i: NDArray, node_values: NDArray, t: NDArray | None = None) -> NDArray:
+    def apply_nodes(self, i: NDArray, node_values: NDArray, tau: NDArray | None = None) -> NDArray:
         """Velocity, acceleration and jerk of many states at once, shape S + (3, 4).
 
         Args:
@@ -120,9 +123,9 @@ class Stencils:
             node_values: positions [rad] at each state's stencil nodes ``index[i]`` (offsets
                 :data:`STENCIL_OFFSETS`; the centre holds the state's own angles), shape
                 S + (6, 4).
-            t: the states' own times [s], shape S, under continuous sampling.
+            tau: the states' own normalised times, shape S (see :meth:`weights_at`).
         """
-        return self.weights_at(i, t) @ node_values
+        return self.weights_at(i, tau) @ node_values
 
 
 def rest_spline(keypoints: Keypoints) -> BSpline:
@@ -244,7 +247,8 @@ class NormalisedReference:
             for i in range(self.size):
                 at = times[index[i, cols]]
                 weights[order - 1, i, cols] = fd_weights(at, times[i + GHOSTS], order)
-        return Stencils(index, weights, times if sampling == "continuous" else None, nodes)
+        continuous = sampling == "continuous"
+        return Stencils(index, weights, times if continuous else None, nodes, self.duration)
 
     def nearest_index(self, tau: NDArray) -> NDArray:
         """The training-grid point nearest to each normalised time (the lower one on a tie).
@@ -261,13 +265,28 @@ class NormalisedReference:
         closer_up = np.abs(self.tau[upper] - tau) < np.abs(tau - self.tau[lower])
         return np.where(closer_up, upper, lower).astype(np.int64)
 
-    def angles_at_states(self, i: NDArray, tau: NDArray, continuous: bool) -> NDArray:
-        """Q_ref [rad] at the states: on the grid (``q_grid[i]``), or at their own times
-        ``tau`` under continuous sampling; shape S + (4,) for ``i`` of shape S."""
-        if not continuous:
-            return self.q_grid[i]
-        tau = np.asarray(tau, dtype=float)
-        return self.angles(tau.ravel()).reshape((*tau.shape, N_JOINTS))
+    def held_correction(
+        self, i: NDArray, tau: NDArray, q: NDArray, continuous: bool
+    ) -> tuple[NDArray, NDArray]:
+        """Q_ref at the states and the corrected trajectory at their grid points (``docs/ppo.md``
+        §2.1): the states' correction q - Q_ref(τ) held over their cells.
+
+        Args:
+            i: the states' grid points (nearest, under continuous sampling), int, shape S.
+            tau: the states' normalised times, shape S.
+            q: the states' corrected angles [rad], shape S + (4,).
+            continuous: the states are at their own times; else at the grid points ``i``.
+
+        Returns:
+            (Q_ref at the states, Q_ref at ``i`` plus the correction), both [rad], shape
+            S + (4,); on the grid the second is ``q`` itself.
+        """
+        if continuous:
+            tau = np.asarray(tau, dtype=float)
+            reference_q = self.angles(tau.ravel()).reshape((*tau.shape, N_JOINTS))
+        else:
+            reference_q = self.q_grid[i]
+        return reference_q, q + (self.q_grid[i] - reference_q)
 
 
 def apply_action(

@@ -174,11 +174,11 @@ def test_continuous_stencils_sit_at_the_states_own_time(keypoints, profile_limit
     at[:, CENTRE] = t
     for order, poly in enumerate((lambda x: 3 * x - 1, lambda x: x**2 / 2, lambda x: x**3 / 6)):
         values = np.repeat(poly(at)[..., None], 4, axis=-1)
-        got = stencils.apply_nodes(i, values, t)[:, order]
+        got = stencils.apply_nodes(i, values, tau)[:, order]
         assert_allclose(got, np.full((tau.size, 4), [3.0, 1.0, 1.0][order]), rtol=1e-6,
                         err_msg=f"order {order + 1}")  # fmt: skip
     on_grid = np.array([0, 4, ref.size - 1])
-    assert_allclose(stencils.weights_at(on_grid, ref.tau[on_grid] * ref.duration),
+    assert_allclose(stencils.weights_at(on_grid, ref.tau[on_grid]),
                     grid.weights_at(on_grid), rtol=1e-9, atol=1e-6)  # fmt: skip
 
 
