@@ -73,11 +73,12 @@ from trajbench.metrics.tracking import keypoint_max_error, keypoint_rmse
 from trajbench.planners.base import Planner
 from trajbench.planners.ppo import ABLATIONS, PPOConfig, make_config, train
 from trajbench.planners.ppo.batch_training import TrainingJob, train_jobs
+from trajbench.planners.ppo.reward import ACTION_DIM
 from trajbench.planners.ppo.training import deterministic_torch
 from trajbench.registry import make
 from trajbench.robot import load_profile
 from trajbench.tasks import task_rng
-from trajbench.types import Keypoints, Limits, PlanResult
+from trajbench.types import N_JOINTS, Keypoints, Limits, PlanResult
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATASET = f"ue-adl:{REPO.parent / 'shared' / 'data' / 'ue_adl'}"
@@ -718,10 +719,12 @@ def arithmetic_floor(args: argparse.Namespace) -> None:
     with deterministic_torch():
         for rows in (int(r) for r in args.rows.split(",")):
             gen = th.Generator().manual_seed(args.seed)
-            actor, critic = mlp(1 + 4, 2 * 5), mlp(1 + 4, 1)  # mean and log σ heads; V
+            state = 1 + N_JOINTS  # eq. 12: τ and the four angles
+            actor, critic = mlp(state, 2 * ACTION_DIM), mlp(state, 1)  # mean and log σ; V
+            x = th.rand(rows, state, generator=gen)
+            target = th.rand(rows, 2 * ACTION_DIM + 1, generator=gen)
             params = [*actor.parameters(), *critic.parameters()]
             optimiser = th.optim.Adam(params, lr=p.learning_rate, fused=True)
-            x, target = th.rand(rows, 5, generator=gen), th.rand(rows, 11, generator=gen)
             per = seconds_per_step([actor, critic], optimiser, x, target, args.repeats)
             print(f"  {rows:4d} states per minibatch: {1e3 * per:.2f} ms per gradient step, "
                   f"x {steps} = {per * steps:.1f} s")  # fmt: skip
