@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from trajbench.bounds import DT_MAX_S, DT_MIN_S
 from trajbench.checks import EXACT_KEYPOINT_TOL, describe_limit_violations, keypoint_errors
 from trajbench.errors import (
     InputError,
@@ -27,10 +28,25 @@ from trajbench.errors import (
     PlanFailure,
 )
 from trajbench.interrupts import raise_if_pending
+from trajbench.settings import Settings, setting
 from trajbench.types import JOINT_NAMES, Keypoints, Limits, PlanResult, Status, Trajectory
 
 DEFAULT_DT = 0.01
 """Default sample period of planned trajectories [s] (100 Hz, the UE-ADL rate)."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings(Settings):
+    """What every planner is set with; a planner's own settings subclass this.
+
+    Attributes:
+        dt: output sample period [s], in [:data:`~trajbench.bounds.DT_MIN_S`,
+            :data:`~trajbench.bounds.DT_MAX_S`].
+    """
+
+    owner: ClassVar[str] = "planner"
+    dt: float = setting(DEFAULT_DT, unit="s", bounds=(DT_MIN_S, DT_MAX_S),
+                        doc="output sample period")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -53,11 +69,12 @@ class Planner(ABC):
         keeps_duration: True when the plan lasts exactly the keypoints' duration.
         deterministic: True when the plan does not depend on the rng (the runner then plans one
             seed only).
-        takes_profile: True when the constructor takes ``profile="quick"|"paper"`` (a training
-            budget, set by ``trajbench run --profile``).
+        Settings: the planner's settings class (:class:`PlannerSettings` or a subclass): every
+            value a user may set, with its unit, default and bounds.
 
     Args:
-        dt: sample period of the output trajectory [s].
+        settings: the planner's settings (default: the defaults of :attr:`Settings`).
+        **overrides: settings fields to change, checked as :meth:`Settings.from_dict` does.
     """
 
     name: ClassVar[str] = ""
@@ -65,12 +82,20 @@ class Planner(ABC):
     enforced_limits: ClassVar[tuple[str, ...]] = ("q",)
     keeps_duration: ClassVar[bool] = True
     deterministic: ClassVar[bool] = True
-    takes_profile: ClassVar[bool] = False
+    Settings: ClassVar[type[PlannerSettings]] = PlannerSettings
 
-    def __init__(self, *, dt: float = DEFAULT_DT) -> None:
-        if not (np.isfinite(dt) and dt > 0):
-            raise InputError(f"dt must be positive, got {dt!r}", field="dt", value=dt)
-        self.dt = float(dt)
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        kind = type(self).Settings
+        if settings is None:
+            settings = kind.from_dict(overrides, owner=self.name or None)
+        elif not isinstance(settings, kind):
+            raise InputError(
+                f"expected {kind.__name__}, got {type(settings).__name__}", field=self.name
+            )
+        elif overrides:
+            settings = settings.changed(**overrides)
+        self.settings = settings
+        self.dt = settings.dt
 
     @property
     def keypoint_tolerance(self) -> float:
@@ -78,8 +103,9 @@ class Planner(ABC):
         return EXACT_KEYPOINT_TOL
 
     def params(self) -> dict[str, Any]:
-        """The planner's parameters, as stored with each run (JSON-serialisable)."""
-        return {"dt": self.dt}
+        """The planner's settings as stored with each run (JSON; ``Settings.from_dict`` reads
+        them back)."""
+        return self.settings.to_dict()
 
     @abstractmethod
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:

@@ -37,7 +37,7 @@ limit is returned and flagged by the base class (LIMIT_VIOLATION).
 
 from __future__ import annotations
 
-import math
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -50,9 +50,10 @@ from scipy.interpolate import BSpline
 from trajbench.checks import EXACT_KEYPOINT_TOL
 from trajbench.curves import rest_quintic_spline
 from trajbench.errors import InputError, PlanFailure
-from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
+from trajbench.planners.base import Planner, PlannerSettings, PlanOutput
 from trajbench.planners.feasibility import fixed_duration_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import plan_sample_times
+from trajbench.settings import setting
 from trajbench.types import Keypoints, Limits, Status, Trajectory
 
 POP_SIZE = 24
@@ -143,14 +144,51 @@ class _TimingProblem(Problem):
         out["F"] = np.array([[j + PENALTY_WEIGHT * p] for j, p in values])
 
 
-class BSplinePSOPlanner(Planner):
-    """Quintic B-spline through the keypoints with PSO-optimised segment times.
+MAX_EVALUATIONS = 200_000
+"""Most objective evaluations (``pop_size * n_generations``) of one plan: each evaluates a spline
+and its limits, about 1 ms here, so the bound keeps one plan within a few minutes."""
 
-    Args:
+
+@dataclass(frozen=True)
+class BSplinePSOSettings(PlannerSettings):
+    """Settings of :class:`BSplinePSOPlanner`.
+
+    Attributes:
         dt: output sample period [s].
         pop_size: particles in the swarm.
         n_generations: swarm updates.
         interval_bounds: bounds (lo, hi), 0 < lo <= 1 <= hi, of the relative interval weights.
+    """
+
+    owner: ClassVar[str] = "bspline-pso"
+    pop_size: int = setting(POP_SIZE, bounds=(1, 10_000), doc="particles in the swarm")
+    n_generations: int = setting(N_GENERATIONS, bounds=(1, 100_000), doc="swarm updates")
+    interval_bounds: tuple[float, float] = setting(
+        INTERVAL_BOUNDS, bounds=(1e-3, 1e3), doc="bounds (lo <= 1 <= hi) of the interval weights"
+    )
+
+    def check(self) -> None:
+        """Lo <= 1 <= hi, and at most :data:`MAX_EVALUATIONS` evaluations."""
+        lo, hi = self.interval_bounds
+        if not lo <= 1 <= hi:
+            bounds = list(self.interval_bounds)
+            raise InputError(f"need lo <= 1 <= hi, got {bounds}",
+                             field=self.where("interval_bounds"), value=bounds)  # fmt: skip
+        evaluations = self.pop_size * self.n_generations
+        if evaluations > MAX_EVALUATIONS:
+            raise InputError(
+                f"pop_size x n_generations = {evaluations} evaluations is beyond the largest "
+                f"accepted, {MAX_EVALUATIONS}",
+                field=self.where("n_generations"),
+                value=self.n_generations,
+            )
+
+
+class BSplinePSOPlanner(Planner):
+    """Quintic B-spline through the keypoints with PSO-optimised segment times.
+
+    Args:
+        settings: :class:`BSplinePSOSettings` (or its fields as keyword overrides).
     """
 
     name: ClassVar[str] = "bspline-pso"
@@ -158,38 +196,20 @@ class BSplinePSOPlanner(Planner):
     keeps_duration: ClassVar[bool] = True
     deterministic: ClassVar[bool] = False  # the swarm's seed comes from rng
     min_keypoints: ClassVar[int] = 3  # at least two intervals to share the time between
+    Settings: ClassVar[type[PlannerSettings]] = BSplinePSOSettings
 
-    def __init__(
-        self,
-        *,
-        dt: float = DEFAULT_DT,
-        pop_size: int = POP_SIZE,
-        n_generations: int = N_GENERATIONS,
-        interval_bounds: tuple[float, float] = INTERVAL_BOUNDS,
-    ) -> None:
-        super().__init__(dt=dt)
-        for label, value in (("pop_size", pop_size), ("n_generations", n_generations)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InputError(f"must be a positive integer, got {value!r}", field=label)
-        lo, hi = (float(b) for b in interval_bounds)
-        if not (0 < lo <= 1 <= hi < math.inf):
-            raise InputError(
-                f"need 0 < lo <= 1 <= hi < inf, got {interval_bounds!r}", field="interval_bounds"
-            )
-        self.pop_size = pop_size
-        self.n_generations = n_generations
-        self.interval_bounds = (lo, hi)
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        s = self.settings
+        assert isinstance(s, BSplinePSOSettings)
+        self.pop_size = s.pop_size
+        self.n_generations = s.n_generations
+        self.interval_bounds = s.interval_bounds
 
     @property
     def keypoint_tolerance(self) -> float:
         """Exact (:data:`~trajbench.planners.base.EXACT_KEYPOINT_TOL`), at the optimised times."""
         return EXACT_KEYPOINT_TOL
-
-    def params(self) -> dict[str, Any]:
-        """Stored parameters."""
-        return {**super().params(), "pop_size": self.pop_size,
-                "n_generations": self.n_generations,
-                "interval_bounds": list(self.interval_bounds)}  # fmt: skip
 
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         reason = range_of_motion_reason(keypoints.q, limits) or fixed_duration_speed_reason(

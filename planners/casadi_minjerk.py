@@ -37,6 +37,7 @@ The problem is a convex QP, so its solution is the certified optimum. Two ways t
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -48,10 +49,11 @@ from numpy.typing import NDArray
 
 from trajbench.checks import EXACT_KEYPOINT_TOL
 from trajbench.curves import jerk_cost, reference_spline
-from trajbench.errors import InputError, PlanFailure
-from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
+from trajbench.errors import PlanFailure
+from trajbench.planners.base import DEFAULT_DT, Planner, PlannerSettings, PlanOutput
 from trajbench.planners.feasibility import fixed_timing_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import keypoint_grid_times, plan_sample_times, sample_count
+from trajbench.settings import setting
 from trajbench.types import (
     JOINT_NAMES,
     N_JOINTS,
@@ -607,10 +609,11 @@ def solve_min_jerk(
     return MinJerkSolution(**states, dt=dt, jerk_integral=jerk_integral, info=info)
 
 
-class CasadiMinJerkPlanner(Planner):
-    """Minimum-jerk optimal control through the keypoints (CasADi Opti + IPOPT).
+@dataclass(frozen=True)
+class CasadiMinJerkSettings(PlannerSettings):
+    """Settings of :class:`CasadiMinJerkPlanner`.
 
-    Args:
+    Attributes:
         dt: output sample period [s].
         tolerance: keypoint tolerance δ [rad] (0 passes the keypoints exactly).
         tracking_weight: weight w [1/s^6] of the optional tracking term towards Q_ref.
@@ -619,53 +622,42 @@ class CasadiMinJerkPlanner(Planner):
         qp_solver: ``"ipopt"`` (default), ``"osqp"`` or ``"highs"``, for the reduced QP.
     """
 
+    owner: ClassVar[str] = "casadi-minjerk"
+    tolerance: float = setting(DEFAULT_TOLERANCE, unit="rad", bounds=(0.0, math.pi),
+                               doc="keypoint tolerance delta (0: exact)")  # fmt: skip
+    tracking_weight: float = setting(0.0, unit="1/s^6", bounds=(0.0, 1e12),
+                                     doc="weight of the tracking term towards Q_ref")  # fmt: skip
+    rest_acceleration: bool = setting(True, doc="zero acceleration at both ends (eq. 14)")
+    method: str = setting("reduced", choices=METHODS, doc="reduced QP or the whole grid QP")
+    qp_solver: str = setting("ipopt", choices=QP_SOLVERS, doc="solver of the reduced QP")
+
+
+class CasadiMinJerkPlanner(Planner):
+    """Minimum-jerk optimal control through the keypoints (CasADi Opti + IPOPT).
+
+    Args:
+        settings: :class:`CasadiMinJerkSettings` (or its fields as keyword overrides).
+    """
+
     name: ClassVar[str] = "casadi-minjerk"
     enforced_limits: ClassVar[tuple[str, ...]] = ("q", "qd", "qdd", "qddd")
     keeps_duration: ClassVar[bool] = True
+    Settings: ClassVar[type[PlannerSettings]] = CasadiMinJerkSettings
 
-    def __init__(
-        self,
-        *,
-        dt: float = DEFAULT_DT,
-        tolerance: float = DEFAULT_TOLERANCE,
-        tracking_weight: float = 0.0,
-        rest_acceleration: bool = True,
-        method: str = "reduced",
-        qp_solver: str = "ipopt",
-    ) -> None:
-        super().__init__(dt=dt)
-        for label, value in (("tolerance", tolerance), ("tracking_weight", tracking_weight)):
-            if not (np.isfinite(value) and value >= 0):
-                raise InputError(
-                    f"must be a finite number >= 0, got {value!r}", field=label, value=value
-                )
-        if method not in METHODS:
-            raise InputError(f"unknown method {method!r}; valid: {METHODS}", field="method")
-        if qp_solver not in QP_SOLVERS:
-            raise InputError(
-                f"unknown QP solver {qp_solver!r}; valid: {QP_SOLVERS}", field="qp_solver"
-            )
-        self.tolerance = float(tolerance)
-        self.tracking_weight = float(tracking_weight)
-        self.rest_acceleration = bool(rest_acceleration)
-        self.method = method
-        self.qp_solver = qp_solver
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        s = self.settings
+        assert isinstance(s, CasadiMinJerkSettings)
+        self.tolerance = s.tolerance
+        self.tracking_weight = s.tracking_weight
+        self.rest_acceleration = s.rest_acceleration
+        self.method = s.method
+        self.qp_solver = s.qp_solver
 
     @property
     def keypoint_tolerance(self) -> float:
         """δ [rad] (the keypoint constraints hold it; 1e-6 when δ = 0)."""
         return max(self.tolerance, EXACT_KEYPOINT_TOL)
-
-    def params(self) -> dict[str, Any]:
-        """Stored parameters."""
-        return {
-            **super().params(),
-            "tolerance": self.tolerance,
-            "tracking_weight": self.tracking_weight,
-            "rest_acceleration": self.rest_acceleration,
-            "method": self.method,
-            "qp_solver": self.qp_solver,
-        }
 
     def solve(self, keypoints: Keypoints, limits: Limits) -> MinJerkSolution:
         """The optimum with this planner's settings (raises PlanFailure on failure)."""

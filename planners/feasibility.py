@@ -10,24 +10,22 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from trajbench.errors import InputError
+from trajbench.settings import setting
 from trajbench.types import JOINT_NAMES, Limits
 
+MAX_TIME_SCALE = 10.0
+"""Default longest stretch s of the human's duration a retiming planner may use before it
+reports INFEASIBLE."""
 
-def checked_time_scale(max_time_scale: float) -> float:
-    """The longest stretch of the human's duration a retiming planner may use before it reports
-    INFEASIBLE, as a float.
+TIME_SCALE_BOUNDS = (1.0, 100.0)
+"""Valid stretches s (1: the human's timing; 100 turns a 6 s motion into 10 minutes)."""
 
-    Raises:
-        InputError: when it is not a finite number >= 1.
-    """
-    if not (np.isfinite(max_time_scale) and max_time_scale >= 1.0):
-        raise InputError(
-            f"must be a finite number >= 1, got {max_time_scale!r}",
-            field="max_time_scale",
-            value=max_time_scale,
-        )
-    return float(max_time_scale)
+
+def time_scale_setting() -> float:
+    """The ``max_time_scale`` field of a retiming planner's settings (a new field each call)."""
+    return setting(  # type: ignore[no-any-return]
+        MAX_TIME_SCALE, bounds=TIME_SCALE_BOUNDS, doc="largest slow-down of the human's duration"
+    )
 
 
 def range_of_motion_reason(q: NDArray, limits: Limits, tolerance: float = 0.0) -> str | None:

@@ -23,6 +23,7 @@ min ∫ q⃛² dt through the points), so it is the smoothest of the three readi
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -30,8 +31,8 @@ from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
 from trajbench.curves import evaluate_piecewise_quintic, rest_quintic_spline, uniform_grid
-from trajbench.errors import InputError
-from trajbench.planners.base import Planner, PlanOutput
+from trajbench.planners.base import Planner, PlannerSettings, PlanOutput
+from trajbench.settings import setting
 from trajbench.types import Keypoints, Limits, Trajectory
 
 VELOCITY_RULES = ("heuristic", "zero")
@@ -54,44 +55,38 @@ def central_difference(t: NDArray, v: NDArray) -> NDArray:
     return a
 
 
-class QuinticPlanner(Planner):
-    """Piecewise fifth-order polynomial through every keypoint at the human's timing.
+@dataclass(frozen=True)
+class QuinticSettings(PlannerSettings):
+    """Settings of :class:`QuinticPlanner`.
 
-    Args:
+    Attributes:
         dt: output sample period [s].
         velocity_rule: ``"heuristic"`` or ``"zero"`` (interior keypoint velocities).
         acceleration_rule: ``"difference"`` or ``"zero"`` (interior keypoint accelerations).
     """
 
+    owner: ClassVar[str] = "quintic"
+    velocity_rule: str = setting("heuristic", choices=VELOCITY_RULES,
+                                 doc="interior keypoint velocities")  # fmt: skip
+    acceleration_rule: str = setting("difference", choices=ACCELERATION_RULES,
+                                     doc="interior keypoint accelerations")  # fmt: skip
+
+
+class QuinticPlanner(Planner):
+    """Piecewise fifth-order polynomial through every keypoint at the human's timing.
+
+    Args:
+        settings: :class:`QuinticSettings` (or its fields as keyword overrides).
+    """
+
     name: ClassVar[str] = "quintic"
+    Settings: ClassVar[type[PlannerSettings]] = QuinticSettings
 
-    def __init__(
-        self,
-        *,
-        dt: float = 0.01,
-        velocity_rule: str = "heuristic",
-        acceleration_rule: str = "difference",
-    ) -> None:
-        super().__init__(dt=dt)
-        if velocity_rule not in VELOCITY_RULES:
-            raise InputError(
-                f"unknown rule {velocity_rule!r}; valid: {VELOCITY_RULES}", field="velocity_rule"
-            )
-        if acceleration_rule not in ACCELERATION_RULES:
-            raise InputError(
-                f"unknown rule {acceleration_rule!r}; valid: {ACCELERATION_RULES}",
-                field="acceleration_rule",
-            )
-        self.velocity_rule = velocity_rule
-        self.acceleration_rule = acceleration_rule
-
-    def params(self) -> dict[str, Any]:
-        """Stored parameters."""
-        return {
-            **super().params(),
-            "velocity_rule": self.velocity_rule,
-            "acceleration_rule": self.acceleration_rule,
-        }
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        rules = self.settings if isinstance(self.settings, QuinticSettings) else QuinticSettings()
+        self.velocity_rule = rules.velocity_rule
+        self.acceleration_rule = rules.acceleration_rule
 
     def knot_states(self, keypoints: Keypoints) -> tuple[NDArray, NDArray]:
         """Velocities [rad/s] and accelerations [rad/s^2] at the keypoints, each shape (K, 4)."""
@@ -111,9 +106,11 @@ class RestToRestQuinticPlanner(QuinticPlanner):
     """Piecewise quintic that comes to rest (zero velocity and acceleration) at every keypoint."""
 
     name: ClassVar[str] = "quintic-rest"
+    Settings: ClassVar[type[PlannerSettings]] = PlannerSettings  # its rules are fixed: zero
 
-    def __init__(self, *, dt: float = 0.01) -> None:
-        super().__init__(dt=dt, velocity_rule="zero", acceleration_rule="zero")
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        self.velocity_rule = self.acceleration_rule = "zero"
 
 
 class GlobalQuinticPlanner(Planner):

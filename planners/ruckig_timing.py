@@ -26,6 +26,7 @@ guarantees it (:data:`EDGE_ROUNDS`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -35,8 +36,11 @@ from ruckig import Trajectory as RuckigTrajectory
 
 from trajbench.curves import reference_spline
 from trajbench.errors import PlanFailure
-from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
-from trajbench.planners.feasibility import checked_time_scale, range_of_motion_reason
+from trajbench.planners.base import Planner, PlannerSettings, PlanOutput
+from trajbench.planners.feasibility import (
+    range_of_motion_reason,
+    time_scale_setting,
+)
 from trajbench.planners.grid import (
     EDGE_JERK_WINDOW,
     edge_jerk,
@@ -44,9 +48,6 @@ from trajbench.planners.grid import (
     plan_sample_times,
 )
 from trajbench.types import N_JOINTS, Keypoints, Limits, Status, Trajectory
-
-MAX_TIME_SCALE = 10.0
-"""Default largest uniform slow-down s; beyond it the limits are reported as infeasible."""
 
 TARGET_MARGIN = 1e-6
 """Relative margin kept from the velocity and acceleration limits when clipping knot states."""
@@ -130,30 +131,40 @@ def knot_states(
     return v, np.clip(a, -a_lim, a_lim)
 
 
+@dataclass(frozen=True)
+class RuckigSettings(PlannerSettings):
+    """Settings of :class:`RuckigPlanner`.
+
+    Attributes:
+        dt: output sample period [s].
+        max_time_scale: largest uniform slow-down s >= 1 before reporting INFEASIBLE.
+    """
+
+    owner: ClassVar[str] = "ruckig"
+    max_time_scale: float = time_scale_setting()
+
+
 class RuckigPlanner(Planner):
     """Ruckig segments between the keypoints, at the human's timing when the limits allow.
 
     Args:
-        dt: output sample period [s].
-        max_time_scale: largest uniform slow-down s >= 1 before reporting INFEASIBLE.
+        settings: :class:`RuckigSettings` (or its fields as keyword overrides).
     """
 
     name: ClassVar[str] = "ruckig"
     enforced_limits: ClassVar[tuple[str, ...]] = ("q", "qd", "qdd", "qddd")
     keeps_duration: ClassVar[bool] = False  # stretched by s when the limits need it
+    Settings: ClassVar[type[PlannerSettings]] = RuckigSettings
 
-    def __init__(self, *, dt: float = DEFAULT_DT, max_time_scale: float = MAX_TIME_SCALE) -> None:
-        super().__init__(dt=dt)
-        self.max_time_scale = checked_time_scale(max_time_scale)
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        assert isinstance(self.settings, RuckigSettings)
+        self.max_time_scale = self.settings.max_time_scale
 
     @property
     def keypoint_tolerance(self) -> float:
         """:data:`KEYPOINT_TOL` [rad]."""
         return KEYPOINT_TOL
-
-    def params(self) -> dict[str, Any]:
-        """Stored parameters."""
-        return {**super().params(), "max_time_scale": self.max_time_scale}
 
     def segments(
         self,

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -42,9 +43,13 @@ from numpy.typing import NDArray
 
 from trajbench.checks import describe_limit_violations
 from trajbench.errors import PlanFailure
-from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
-from trajbench.planners.feasibility import checked_time_scale, range_of_motion_reason
+from trajbench.planners.base import Planner, PlannerSettings, PlanOutput
+from trajbench.planners.feasibility import (
+    range_of_motion_reason,
+    time_scale_setting,
+)
 from trajbench.planners.grid import plan_sample_times
+from trajbench.settings import setting
 from trajbench.types import Keypoints, Limits, Status, Trajectory
 
 GRID_PER_SECOND = 50.0
@@ -60,8 +65,6 @@ gridpoints; this keeps the sampled plan within them)."""
 MAX_REFINEMENTS = 2
 """Times the grid is doubled when the sampled plan breaks a limit."""
 
-MAX_TIME_SCALE = 10.0
-"""Default longest plan, as a multiple of the human's duration, before reporting INFEASIBLE."""
 
 KEYPOINT_TOL = 5e-4
 """Keypoint tolerance [rad] at the plan's passage times (sampling of the retimed path at dt)."""
@@ -100,28 +103,37 @@ def passage_times(grid: NDArray, sd: NDArray) -> NDArray:
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
-class ToppraPlanner(Planner):
-    """TOPP-RA on the reference spline under the velocity and acceleration limits.
+@dataclass(frozen=True)
+class ToppraSettings(PlannerSettings):
+    """Settings of :class:`ToppraPlanner`.
 
-    Args:
+    Attributes:
         dt: output sample period [s].
         hold_duration: slow the time-optimal plan down to the human's duration.
         max_time_scale: longest plan, in multiples of the human's duration.
     """
 
+    owner: ClassVar[str] = "toppra"
+    hold_duration: bool = setting(False, doc="slow the time-optimal plan to the human's duration")
+    max_time_scale: float = time_scale_setting()
+
+
+class ToppraPlanner(Planner):
+    """TOPP-RA on the reference spline under the velocity and acceleration limits.
+
+    Args:
+        settings: :class:`ToppraSettings` (or its fields as keyword overrides).
+    """
+
     name: ClassVar[str] = "toppra"
     enforced_limits: ClassVar[tuple[str, ...]] = ("q", "qd", "qdd")
+    Settings: ClassVar[type[PlannerSettings]] = ToppraSettings
 
-    def __init__(
-        self,
-        *,
-        dt: float = DEFAULT_DT,
-        hold_duration: bool = False,
-        max_time_scale: float = MAX_TIME_SCALE,
-    ) -> None:
-        super().__init__(dt=dt)
-        self.hold_duration = bool(hold_duration)
-        self.max_time_scale = checked_time_scale(max_time_scale)
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        assert isinstance(self.settings, ToppraSettings)
+        self.hold_duration = self.settings.hold_duration
+        self.max_time_scale = self.settings.max_time_scale
 
     @property
     def keeps_duration(self) -> bool:  # type: ignore[override]
@@ -132,11 +144,6 @@ class ToppraPlanner(Planner):
     def keypoint_tolerance(self) -> float:
         """:data:`KEYPOINT_TOL`: the error at the plan's own passage times [rad]."""
         return KEYPOINT_TOL
-
-    def params(self) -> dict[str, Any]:
-        """Stored parameters."""
-        return {**super().params(), "hold_duration": self.hold_duration,
-                "max_time_scale": self.max_time_scale}  # fmt: skip
 
     def solve(self, keypoints: Keypoints, limits: Limits, grid: NDArray) -> tuple[Any, NDArray]:
         """The time-optimal parameterisation on ``grid``: toppra's trajectory and the gridpoint

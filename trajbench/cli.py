@@ -8,7 +8,7 @@ file, field and value; nothing written), 130 interrupted.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -73,9 +73,9 @@ def main() -> None:
 @click.option(
     "--profile",
     type=click.Choice(["quick", "paper"]),
-    default="quick",
-    show_default=True,
-    help="Training budget of learning planners (ppo).",
+    default=None,
+    help="Training budget of learning planners (ppo) [default: quick]; the same setting as "
+    "--planner-opt ppo.profile=..., so give one of them.",
 )
 @click.option(
     "--ablation",
@@ -118,7 +118,7 @@ def main() -> None:
 )
 @handle_errors
 def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_keypoints: int,
-        seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str,
+        seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str | None,
         ablation: bool, executor: str, workers: int, ray_address: str | None, resume: bool,
         out_dir: str, validate_with: str, mode: str, link: str | None, key_file: str | None,
         drive_opts: tuple[str, ...], progress: bool, report: bool, units: str,
@@ -126,7 +126,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
     from trajbench.executors import make_executor
-    from trajbench.experiment import ExperimentConfig, with_ablation
+    from trajbench.experiment import ExperimentConfig, resolve_planners, with_ablation
     from trajbench.metrics.catalogue import check_units
     from trajbench.planner_options import parse_planner_options
     from trajbench.registry import PPO_ABLATIONS
@@ -154,6 +154,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         patient=patient,
         profile=profile,
     )
+    resolve_planners(config)  # every setting and size checked before the executor starts
     outcome = run_experiment(
         config,
         out_dir,
@@ -384,9 +385,8 @@ def validate(
 @click.option(
     "--profile",
     type=click.Choice(["quick", "paper"]),
-    default="quick",
-    show_default=True,
-    help="Training budget (paper: Table 1, 3 seeds).",
+    default=None,
+    help="Training budget (paper: Table 1, 3 seeds) [default: quick].",
 )
 @click.option(
     "--ablation",
@@ -410,24 +410,44 @@ def validate(
     show_default=True,
     help="One folder a trial: models, trained.json, curve.csv.",
 )
+@click.option(
+    "--planner-opt",
+    "planner_opts",
+    multiple=True,
+    metavar="ppo.KEY=VALUE",
+    help="A setting of the ppo planner (repeatable), as for `trajbench run`.",
+)
 @progress_option
 @handle_errors
 def train_ppo(dataset: str, subjects: str | None, side: str | None, n_keypoints: int,
-              profile: str, ablation: str, sampling: str | None, seed: int, out_dir: str,
-              progress: bool) -> None:  # fmt: skip
+              profile: str | None, ablation: str, sampling: str | None, seed: int, out_dir: str,
+              planner_opts: tuple[str, ...], progress: bool) -> None:  # fmt: skip
     """Train the PPO policy on each trial without planning; save the models and curves."""
     import re
 
     from tqdm import tqdm
 
+    from trajbench import registry
     from trajbench.experiment import ExperimentConfig, prepare_trials
-    from trajbench.planners.ppo import make_config, train
+    from trajbench.planner_options import parse_planner_options, resolve
+    from trajbench.planners.ppo import train
+    from trajbench.planners.ppo.settings import PPOSettings
 
+    options = parse_planner_options(planner_opts, ("ppo",)).get("ppo", {})
+    for name, value in (("ablation", ablation if ablation != "full" else None),
+                        ("sampling", sampling)):  # fmt: skip
+        if value is not None:
+            if name in options:
+                raise InputError(f"given twice: --{name} and --planner-opt ppo.{name}",
+                                 field=f"ppo.{name}", value=options[name])  # fmt: skip
+            options[name] = value
+    settings = resolve(registry.spec("ppo"), profile=profile, overrides=options)
+    assert isinstance(settings, PPOSettings)
+    ppo_config = settings.ppo_config()
     config = ExperimentConfig(planners=("ppo",), dataset=dataset, subjects=split_list(subjects),
                               side=side, keypoints=n_keypoints)  # fmt: skip
     limits = config.limits
     trials = prepare_trials(config, limits)
-    ppo_config = make_config(profile, ablation, **({"sampling": sampling} if sampling else {}))
     for trial in tqdm(trials, desc="training", unit="trial", disable=not progress):
         folder = Path(out_dir) / re.sub(r"[^A-Za-z0-9_.-]+", "_", trial.trial)
         trained = train(trial.keypoints, limits, config=ppo_config, seed=seed, out_dir=folder)
@@ -447,15 +467,47 @@ def list_() -> None:
 
 
 @list_.command(name="planners")
+@click.option(
+    "--settings",
+    "settings_of",
+    metavar="ID",
+    default=None,
+    help="Print every setting of one planner: type, unit, default and valid values.",
+)
 @handle_errors
-def list_planners() -> None:
-    """List the registered planners (newest version of each)."""
+def list_planners(settings_of: str | None) -> None:
+    """List the registered planners (newest version of each), or one planner's settings."""
     from trajbench import registry
 
+    if settings_of is not None:
+        click.echo(_settings_table(registry.spec(settings_of)))
+        return
     for spec in registry.specs(everything=True):
         extra = f"  [needs trajbench[{spec.extra}]]" if spec.extra else ""
         extra += "" if spec.in_all else "  (not in 'all')"
         click.echo(f"{spec.name:<22} {spec.id:<25} {spec.description}{extra}")
+
+
+def _settings_table(spec: Any) -> str:
+    """Every setting of a planner as a text table (fields the id fixes marked)."""
+    import textwrap
+
+    rows = spec.settings_type().describe()
+    notes = []
+    for row in rows:
+        if row["name"] in spec.kwargs:
+            row["default"] = f"{spec.kwargs[row['name']]!r} (fixed by {spec.id})"
+        if row["valid"].startswith("keys: "):  # a table of named numbers: its names below
+            notes += textwrap.wrap(f"{row['name']}.KEY: {row['valid'][6:]}", width=96,
+                                   initial_indent="  ", subsequent_indent="    ")  # fmt: skip
+            row["valid"] = "table (below)"
+    heads = ("name", "type", "unit", "default", "valid", "doc")
+    widths = [max(len(h), *(len(r[h]) for r in rows)) for h in heads[:-1]]
+    lines = [f"{spec.id}: settings (--planner-opt {spec.name}.NAME=VALUE)"]
+    for r in [dict(zip(heads, heads, strict=True)), *rows]:
+        cells = [r[h].ljust(w) for h, w in zip(heads, widths, strict=False)]
+        lines.append("  ".join([*cells, r["doc"]]).rstrip())
+    return "\n".join(lines + notes)
 
 
 main.add_command(report_command)

@@ -7,15 +7,20 @@ unknown planner, a bad planner argument) is refused with nothing stored. The run
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 from trajbench import registry
+from trajbench.bounds import MAX_KEYPOINTS, MAX_PLAN_SAMPLES, MAX_SEEDS, largest
 from trajbench.errors import InputError
+from trajbench.planner_options import resolve
 from trajbench.robot import load_patient, load_profile, resolve_limits
 from trajbench.tasks import Task, TrialInput
 from trajbench.types import Limits
+
+if TYPE_CHECKING:
+    from trajbench.planners.base import PlannerSettings
 
 
 @dataclass(frozen=True)
@@ -33,8 +38,10 @@ class ExperimentConfig:
         fit: ``reject`` or ``clamp`` angles outside the range of motion.
         robot: robot profile name or path.
         patient: patient profile path, or None.
-        profile: training budget of learning planners, ``quick`` or ``paper``.
-        planner_kwargs: per planner name, constructor arguments.
+        profile: training budget of learning planners (``quick``, ``paper``); None: each
+            planner's default (``quick``).
+        planner_kwargs: per planner name, the user's settings overrides (resolved by
+            :func:`trajbench.planner_options.resolve`).
         name: a label for the experiment.
     """
 
@@ -48,13 +55,38 @@ class ExperimentConfig:
     fit: str = "reject"
     robot: str = "rehab4dof"
     patient: str | None = None
-    profile: str = "quick"
+    profile: str | None = None
     planner_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
     name: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ExperimentConfig:
+        """The inverse of :meth:`to_dict` (as stored with an experiment).
+
+        A config stored before a field existed takes that field's default.
+
+        Raises:
+            InputError: a key that is not a field, or a value of the wrong kind.
+        """
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise InputError(f"unknown experiment fields {unknown}; valid: {names}",
+                             field="config")  # fmt: skip
+        values = dict(data)
+        for key in ("planners", "subjects"):
+            if values.get(key) is not None:
+                values[key] = tuple(values[key])
+        return cls(**values)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """The fields, in declaration order."""
+        return tuple(f.name for f in fields(cls))
 
     @property
     def limits(self) -> Limits:
@@ -112,36 +144,96 @@ def with_ablation(planners: Sequence[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def planner_kwargs(config: ExperimentConfig, spec: registry.PlannerSpec) -> dict[str, Any]:
-    """Constructor arguments of a planner in this experiment (dt, profile, user overrides)."""
-    kwargs: dict[str, Any] = {"dt": config.dt}
-    if spec.load().takes_profile:
-        kwargs["profile"] = config.profile
-    kwargs.update(config.planner_kwargs.get(spec.name, {}))
-    return kwargs
+@dataclass(frozen=True)
+class PlannerRun:
+    """A planner as an experiment runs it: its registry entry and resolved settings.
+
+    Attributes:
+        spec: the registry entry.
+        settings: the settings every run of the planner uses.
+        seeds: the seeds it runs (one for a deterministic planner).
+    """
+
+    spec: registry.PlannerSpec
+    settings: PlannerSettings
+    seeds: tuple[int, ...]
+
+
+def resolve_planners(config: ExperimentConfig) -> list[PlannerRun]:
+    """Every planner of the experiment with its settings, resolved once (no data is read).
+
+    Raises:
+        InputError: an unknown planner, a bad setting or a size beyond its bound.
+    """
+    check_sizes(config)
+    out = []
+    for spec in registry.resolve(list(config.planners)):
+        overrides = config.planner_kwargs.get(spec.name, {})
+        settings = resolve(spec, dt=config.dt, profile=config.profile, overrides=overrides)
+        try:
+            deterministic = spec.load().deterministic
+        except ImportError:  # recorded per run as MISSING_DEPENDENCY when the task runs
+            deterministic = False
+        seeds = (0,) if deterministic else tuple(range(config.seeds))
+        out.append(PlannerRun(spec, settings, seeds))
+    return out
 
 
 def build_tasks(
-    config: ExperimentConfig, trials: Sequence[TrialInput], limits: Limits
+    config: ExperimentConfig,
+    trials: Sequence[TrialInput],
+    limits: Limits,
+    planners: Sequence[PlannerRun] | None = None,
 ) -> list[Task]:
     """Every (trial, planner, seed) task; deterministic planners get seed 0 only.
 
+    Args:
+        config: the experiment.
+        trials: its prepared trials.
+        limits: its joint limits.
+        planners: :func:`resolve_planners` of ``config``, when already resolved.
+
     Raises:
-        InputError: an unknown planner id or bad planner arguments (checked by constructing each
-            planner once).
+        InputError: a bad planner or setting, or a plan beyond the size bound.
     """
-    specs = registry.resolve(list(config.planners))
-    if config.seeds < 1:
-        raise InputError(f"seeds must be at least 1, got {config.seeds}", field="seeds")
+    planners = resolve_planners(config) if planners is None else planners
     tasks = []
-    for spec in specs:
-        try:
-            kwargs = planner_kwargs(config, spec)
-            planner = registry.make(spec.id, **kwargs)
-        except ImportError:  # recorded per run as MISSING_DEPENDENCY when the task runs
-            kwargs, planner = {"dt": config.dt}, None
-        seeds = range(config.seeds) if planner is None or not planner.deterministic else range(1)
+    for run in planners:
         for trial in trials:
-            for seed in seeds:
-                tasks.append(Task(trial, spec, kwargs, seed, limits))
+            check_samples(trial, run.settings.dt)
+            tasks.extend(Task(trial, run.spec, run.settings, seed, limits) for seed in run.seeds)
     return tasks
+
+
+def check_sizes(config: ExperimentConfig) -> None:
+    """Refuse sizes that cannot finish (:mod:`trajbench.bounds`), before any work.
+
+    Raises:
+        InputError: naming the field, the value and the largest accepted.
+    """
+    if isinstance(config.seeds, bool) or not isinstance(config.seeds, int) or config.seeds < 1:
+        raise InputError(f"seeds must be at least 1, got {config.seeds}", field="seeds")
+    if config.seeds > MAX_SEEDS:
+        raise InputError(largest("seeds", config.seeds, MAX_SEEDS), field="seeds",
+                         value=config.seeds)  # fmt: skip
+    if config.keypoints is not None and config.keypoints > MAX_KEYPOINTS:
+        raise InputError(largest("keypoints", config.keypoints, MAX_KEYPOINTS),
+                         field="keypoints", value=config.keypoints)  # fmt: skip
+
+
+def check_samples(trial: TrialInput, dt: float) -> None:
+    """Refuse a plan of more than :data:`~trajbench.bounds.MAX_PLAN_SAMPLES` samples.
+
+    Raises:
+        InputError: naming the trial, its duration and the shortest ``dt`` accepted for it.
+    """
+    duration = trial.keypoints.duration
+    if duration / dt + 1 > MAX_PLAN_SAMPLES:
+        shortest = duration / (MAX_PLAN_SAMPLES - 1)
+        raise InputError(
+            f"a plan of {duration:g} s at dt {dt:g} s has {duration / dt + 1:.0f} samples, beyond "
+            f"the largest accepted, {MAX_PLAN_SAMPLES}: use dt >= {shortest:.3g} s",
+            source=trial.trial,
+            field="dt",
+            value=dt,
+        )

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 from trajbench.errors import InputError, MissingDependencyError, UnknownPlannerError
 
 if TYPE_CHECKING:
-    from trajbench.planners.base import Planner
+    from trajbench.planners.base import Planner, PlannerSettings
 
 _ID_RE = re.compile(r"^(?P<name>[a-z0-9][a-z0-9_-]*?)-v(?P<version>\d+)$")
 ENTRY_POINT_GROUP = "trajbench.planners"
@@ -39,6 +39,8 @@ class PlannerSpec:
         extra: the ``pip install trajbench[EXTRA]`` that provides its optional dependencies.
         description: one line for ``trajbench list planners``.
         in_all: part of ``--planners all`` (variants such as the PPO ablations are not).
+        settings: ``"package.module:Class"`` of the planner's settings when they can be imported
+            without the planner's own dependencies; None: the planner class's ``Settings``.
     """
 
     id: str
@@ -47,6 +49,7 @@ class PlannerSpec:
     extra: str | None = None
     description: str = ""
     in_all: bool = True
+    settings: str | None = None
 
     @property
     def name(self) -> str:
@@ -77,6 +80,18 @@ class PlannerSpec:
             raise
         planner_class: type[Planner] = getattr(module, attr)
         return planner_class
+
+    def settings_type(self) -> type[PlannerSettings]:
+        """The planner's settings class (:attr:`settings`, else the class's ``Settings``).
+
+        Raises:
+            MissingDependencyError: the planner (whose class holds them) cannot be imported.
+        """
+        if self.settings is None:
+            return self.load().Settings
+        module_name, _, attr = self.settings.partition(":")
+        kind: type[PlannerSettings] = getattr(importlib.import_module(module_name), attr)
+        return kind
 
     def make(self, **kwargs: Any) -> Planner:
         """Construct the planner; ``kwargs`` override the spec's defaults."""
@@ -109,14 +124,25 @@ def register(
     extra: str | None = None,
     description: str = "",
     in_all: bool = True,
+    settings: str | None = None,
 ) -> PlannerSpec:
-    """Register a planner under a versioned id; re-registering an id replaces it."""
+    """Register a planner under a versioned id; re-registering an id replaces it.
+
+    Args:
+        id: ``NAME-vN``.
+        entry_point: ``"package.module:Class"`` of the planner.
+        kwargs: settings the id fixes (Table 4's ablation planners fix ``ablation``).
+        extra: the ``trajbench[EXTRA]`` that installs its optional dependencies.
+        description: one line for ``trajbench list planners``.
+        in_all: part of ``--planners all``.
+        settings: ``"package.module:Class"`` of its settings, when importable on its own.
+    """
     split_id(id)
     if ":" not in entry_point:
         raise InputError(
             f"entry point {entry_point!r} must be 'module:Class'", field="entry_point", value=id
         )
-    spec = PlannerSpec(id, entry_point, dict(kwargs or {}), extra, description, in_all)
+    spec = PlannerSpec(id, entry_point, dict(kwargs or {}), extra, description, in_all, settings)
     _REGISTRY[id] = spec
     return spec
 
@@ -229,14 +255,18 @@ def _register_builtins() -> None:
          "quintic B-spline through the keypoints, segment times by PSO for least jerk (ref. [11])"),
     ]  # fmt: skip
     for planner_id, entry_point, extra, description in builtins:
-        register(planner_id, entry_point, extra=extra, description=description)
+        settings = PPO_SETTINGS if entry_point.endswith(":PPOPlanner") else None
+        register(planner_id, entry_point, extra=extra, description=description, settings=settings)
     # Table 4's reward ablation: `trajbench run --planners ppo --ablation` runs these in place of
     # `ppo`; they are not part of "all" (each trains a policy per trial).
     for name, ablation in PPO_ABLATIONS.items():
         register(f"{name}-v1", "trajbench.planners.ppo:PPOPlanner", kwargs={"ablation": ablation},
                  extra="rl", description=f"ppo with the reward of Table 4 row '{ablation}'",
-                 in_all=False)  # fmt: skip
+                 in_all=False, settings=PPO_SETTINGS)  # fmt: skip
 
+
+PPO_SETTINGS = "trajbench.planners.ppo.settings:PPOSettings"
+"""The ppo planners' settings, importable without torch."""
 
 PPO_ABLATIONS = {
     "ppo-ablation-tracking": "tracking",

@@ -22,7 +22,7 @@ import numpy as np
 from trajbench import provenance
 from trajbench.errors import InputError
 from trajbench.executors import Executor, LocalExecutor, WorkerDied
-from trajbench.experiment import ExperimentConfig, build_tasks, prepare_trials
+from trajbench.experiment import ExperimentConfig, build_tasks, prepare_trials, resolve_planners
 from trajbench.interrupts import Interrupted, handling_interrupts
 from trajbench.store import RESULTS_FILE, ResultsStore
 from trajbench.tasks import RunRecord, Task, TrialInput
@@ -103,9 +103,10 @@ def run_experiment(
     """
     from tqdm import tqdm
 
+    planners = resolve_planners(config)  # settings and sizes refused before any data is read
     limits = config.limits
     trials = prepare_trials(config, limits)
-    tasks = build_tasks(config, trials, limits)
+    tasks = build_tasks(config, trials, limits, planners)
     executor = executor or LocalExecutor(1)
 
     out = Path(out_dir)

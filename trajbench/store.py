@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import json
 import sqlite3
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -31,6 +31,9 @@ import pandas as pd
 from trajbench.errors import InputError
 from trajbench.metrics.catalogue import MetricRow, spec
 from trajbench.tasks import RunRecord
+
+if TYPE_CHECKING:
+    from trajbench.planners.base import PlannerSettings
 
 RESULTS_FILE = "results.sqlite"
 """The results database's file name inside a results folder."""
@@ -123,6 +126,26 @@ MIGRATIONS: dict[int, str] = {
 EXPORT_COLUMNS = (
     "experiment", "trial", "planner", "seed", "status", "joint", "metric", "value", "unit",
 )  # fmt: skip
+
+
+def stored_settings(planner_id: str, params: Mapping[str, Any]) -> PlannerSettings | None:
+    """The typed settings a stored run planned with (its ``params_json``).
+
+    Args:
+        planner_id: the run's versioned planner id.
+        params: its stored settings.
+
+    Returns:
+        The planner's settings object, or None when the planner is not registered in this
+        installation or the row cannot be read as its settings (written by another version).
+    """
+    from trajbench import registry
+
+    try:
+        spec = registry.spec(planner_id)
+        return spec.settings_type().from_dict(dict(params), owner=spec.name)
+    except (InputError, ImportError):
+        return None
 
 
 def results_db(path: str | Path) -> Path:

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from trajbench.bounds import MAX_SWEEP_POINTS, largest
 from trajbench.errors import InputError
 from trajbench.executors import Executor
 from trajbench.experiment import ExperimentConfig
@@ -58,7 +59,7 @@ class SweepConfig:
     side: str | None = None
     seeds: int = 1
     keypoints: int = 20
-    profile: str = "quick"
+    profile: str | None = None
     objective: str = "std_jerk"
     objective_joint: str = "mean"
     direction: str = "minimize"
@@ -107,7 +108,46 @@ def load_sweep(path: str | Path) -> SweepConfig:
         _check_dimension(config, name, values)
     if config.search == "random" and config.samples < 1:
         raise InputError("must be at least 1", source=src, field="samples", value=config.samples)
+    count = point_count(config)
+    if count > MAX_SWEEP_POINTS:
+        field_name = "samples" if config.search == "random" else "space"
+        raise InputError(largest("points", count, MAX_SWEEP_POINTS), source=src,
+                         field=field_name, value=count)  # fmt: skip
+    check_points(config)
     return config
+
+
+def point_count(config: SweepConfig) -> int:
+    """How many points the sweep has (without listing them)."""
+    if config.search == "random":
+        return config.samples
+    return math.prod(len(v) for v in config.space.values())
+
+
+def check_points(config: SweepConfig) -> None:
+    """Resolve the planner's settings of every point, so that a bad name or value is refused
+    before the first point runs.
+
+    Raises:
+        InputError: naming the file, the ``space``/``fixed`` key and the value.
+    """
+    from trajbench import registry
+    from trajbench.planner_options import resolve
+
+    try:
+        spec = registry.spec(config.planner)
+    except InputError as exc:
+        raise InputError(exc.detail, source=config.source, field="planner") from None
+    for index, point in enumerate(points(config)):
+        exp = experiment_config(config, index, point)
+        try:
+            resolve(spec, dt=exp.dt, profile=exp.profile,
+                    overrides=exp.planner_kwargs.get(spec.name, {}))  # fmt: skip
+        except InputError as exc:
+            key = (exc.field or "").removeprefix(f"{spec.name}.")
+            table = "space" if key.split(".")[0] in {k.split(".")[0] for k in point} else "fixed"
+            raise InputError(exc.detail, source=config.source, field=f"{table}.{key}",
+                             value=exc.value) from None  # fmt: skip
 
 
 def _check_dimension(config: SweepConfig, name: str, values: Any) -> None:

@@ -1,9 +1,9 @@
 """What an experiment executes: one task a (trial, planner, seed), and the record it yields.
 
-Tasks are picklable and self-contained (the prepared trial, the planner's spec and arguments, the
-seed, the limits), so that any executor can run them in any process, in any order, with the same
-result: each run draws its randomness from :func:`task_rng`, which depends only on the task.
-This module sits below both the runner and the executors.
+Tasks are picklable and self-contained (the prepared trial, the planner's spec and resolved
+settings, the seed, the limits), so that any executor can run them in any process, in any
+order, with the same result: each run draws its randomness from :func:`task_rng`, which depends
+only on the task. This module sits below both the runner and the executors.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajbench.metrics.catalogue import MetricRow
+from trajbench.planners.base import PlannerSettings
 from trajbench.registry import PlannerSpec
 from trajbench.types import JointSeries, Keypoints, Limits, Status
 
@@ -54,7 +55,7 @@ class RunRecord:
         status: the status string.
         message: the planner's message.
         plan_time_s: wall time of planning [s] (NaN or None when unknown).
-        params: planner parameters.
+        params: the planner's settings as stored (``Settings.to_dict``).
         info: solver details (JSON-serialisable).
         metrics: metric rows of the planned trajectory.
         q: planned joint angles [rad], shape (N, 4), or None.
@@ -93,14 +94,14 @@ class Task:
     Attributes:
         trial: the prepared trial.
         spec: the planner's registry entry (a worker needs no registration of its own).
-        planner_kwargs: the planner's constructor arguments.
+        settings: the planner's resolved settings.
         seed: the run's seed.
         limits: the experiment's joint limits.
     """
 
     trial: TrialInput
     spec: PlannerSpec
-    planner_kwargs: dict[str, Any]
+    settings: PlannerSettings
     seed: int
     limits: Limits
 
@@ -117,10 +118,17 @@ class Task:
     def failed(self, status: Status, message: str, info: dict[str, Any] | None = None) -> RunRecord:
         """The record of this run when it produced no plan (its plan time is unknown: NaN)."""
         return RunRecord(
-            self.trial.trial, self.spec.name, self.spec.id, self.seed, Status(status).value,
-            message, None, dict(self.planner_kwargs), dict(info or {}),
-            (MetricRow("all", "plan_time", float("nan")),),
-        )  # fmt: skip
+            trial=self.trial.trial,
+            planner=self.spec.name,
+            planner_id=self.spec.id,
+            seed=self.seed,
+            status=Status(status).value,
+            message=message,
+            plan_time_s=None,
+            params=self.settings.to_dict(),
+            info=dict(info or {}),
+            metrics=(MetricRow("all", "plan_time", float("nan")),),
+        )
 
 
 def task_rng(seed: int, trial: str, planner: str) -> np.random.Generator:

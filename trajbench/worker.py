@@ -33,7 +33,7 @@ def _plan_and_score(task: Task) -> RunRecord:
 
     spec = task.spec
     try:
-        planner = spec.make(**task.planner_kwargs)
+        planner = spec.load()(task.settings)
     except TrajbenchError as exc:
         status = Status.MISSING_DEPENDENCY if isinstance(exc, ImportError) else Status.INVALID_INPUT
         return task.failed(status, str(exc))

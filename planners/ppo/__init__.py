@@ -1,34 +1,36 @@
 """The paper's method as the ``ppo`` planner: PPO (stable-baselines3) corrects the spline
 reference in a Gymnasium environment under the multi-objective reward (``docs/ppo.md``).
 
-Needs the ``rl`` extra (torch, stable-baselines3, gymnasium).
+Needs the ``rl`` extra (torch, stable-baselines3, gymnasium). The names below are imported on
+first use, so that :mod:`trajbench.planners.ppo.settings` and ``config`` (plain dataclasses) load
+without torch.
 """
 
-from trajbench.planners.ppo.batch_training import train
-from trajbench.planners.ppo.config import (
-    ABLATIONS,
-    PROFILES,
-    EnvConfig,
-    PPOConfig,
-    PPOHyperparameters,
-    RewardConfig,
-    make_config,
-)
-from trajbench.planners.ppo.env import TrajectoryCorrectionEnv
-from trajbench.planners.ppo.planner import PPOPlanner
-from trajbench.planners.ppo.training import TrainedPolicy, load
+from __future__ import annotations
 
-__all__ = [
-    "ABLATIONS",
-    "PROFILES",
-    "EnvConfig",
-    "PPOConfig",
-    "PPOHyperparameters",
-    "PPOPlanner",
-    "RewardConfig",
-    "TrainedPolicy",
-    "TrajectoryCorrectionEnv",
-    "load",
-    "make_config",
-    "train",
-]
+import importlib
+from typing import Any
+
+_HOMES = {
+    "train": "batch_training",
+    "ABLATIONS": "config",
+    "PROFILES": "config",
+    "EnvConfig": "config",
+    "PPOConfig": "config",
+    "PPOHyperparameters": "config",
+    "RewardConfig": "config",
+    "make_config": "config",
+    "TrajectoryCorrectionEnv": "env",
+    "PPOPlanner": "planner",
+    "PPOSettings": "settings",
+    "TrainedPolicy": "training",
+    "load": "training",
+}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)

@@ -5,25 +5,17 @@ from __future__ import annotations
 import copy
 import re
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import fields, replace
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 
-from trajbench.errors import InputError
-from trajbench.planners.base import Planner, PlanOutput
+from trajbench.planners.base import Planner, PlannerSettings, PlanOutput
 from trajbench.planners.ppo.batch_training import TrainingJob, train, train_jobs
-from trajbench.planners.ppo.config import (
-    PaperRewardConfig,
-    PPOConfig,
-    RewardConfig,
-    check_variant,
-    make_config,
-    with_variant,
-)
+from trajbench.planners.ppo.config import PPOConfig
 from trajbench.planners.ppo.kinematics import ArmLengths
+from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.planners.ppo.training import TrainedPolicy
 from trajbench.types import Keypoints, Limits, PlanResult
 
@@ -36,87 +28,38 @@ def _folder_name(source: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", source).strip("_") or "trial"
 
 
-_Settings = TypeVar("_Settings", RewardConfig, PaperRewardConfig)
-
-
-def _changed(settings: _Settings, changes: Mapping[str, float], name: str) -> _Settings:
-    """``settings`` with ``changes`` applied, each a field of its class.
-
-    Raises:
-        InputError: naming ``name`` and the unknown fields.
-    """
-    valid = [f.name for f in fields(settings)]
-    unknown = sorted(set(changes) - set(valid))
-    if unknown:
-        raise InputError(f"unknown {name} fields {unknown}; valid: {valid}", field=name)
-    return replace(settings, **changes)
-
-
 class PPOPlanner(Planner):
     """PPO corrections of the spline reference under the multi-objective reward.
 
-    Every :meth:`plan` trains a fresh policy on the trial (the budget of ``profile``) and returns
-    the deterministic policy on the output grid. The seed is drawn from ``rng``.
+    Every :meth:`plan` trains a fresh policy on the trial (the budget of the settings' profile)
+    and returns the deterministic policy on the output grid. The seed is drawn from ``rng``.
 
     Args:
-        dt: output sample period [s].
-        profile: ``"quick"`` (default) or ``"paper"`` (Table 1's budget, 3 seeds).
-        ablation: a Table 4 reward (``"tracking"``, ``"tracking+smooth+jerk"``,
-            ``"tracking+smooth+jerk+velocity"``, ``"full"``).
-        sampling: ``"continuous"`` (Algorithm 1 line 8's t ~ U(0, 1)), ``"random"`` (t drawn
-            from the training grid) or ``"ordered"``; None keeps the profile's (continuous for
-            the printed method, grid times for the reconstruction).
-        reward: reconstructed-reward weights and thresholds to change (fields of
-            :class:`RewardConfig`, e.g. ``{"w_jerk": 2.0}``), applied on top of the ablation's;
-            what ``trajbench sweep`` varies.
-        paper_reward: constants of the printed reward to change (fields of
-            :class:`PaperRewardConfig`, e.g. ``{"lam": 0.2}``).
-        variant: ``"paper"`` (the printed equations, the default) or ``"reconstructed"``; with
-            ``config``, switches that config to the variant.
-        config: a complete config instead of profile/ablation/sampling.
-        save_dir: when given, each trial's trained policy is saved in a sub-folder named after
-            the trial.
-        arm: segment lengths of the manipulability term (profile defaults when None).
+        settings: :class:`~trajbench.planners.ppo.settings.PPOSettings` (or its fields as
+            keyword overrides: ``profile``, ``ablation``, ``sampling``, ``variant``, ``reward``,
+            ``paper_reward``, ``save_dir``, ``config``: a complete :class:`PPOConfig`).
+        arm: segment lengths of the manipulability term (profile defaults when None); from
+            Python only, not a stored setting.
     """
 
     name: ClassVar[str] = "ppo"
     enforced_limits: ClassVar[tuple[str, ...]] = ("q", "qd")
     keeps_duration: ClassVar[bool] = True
     deterministic: ClassVar[bool] = False  # the seed comes from rng
-    takes_profile: ClassVar[bool] = True
+    Settings: ClassVar[type[PlannerSettings]] = PPOSettings
 
     def __init__(
         self,
+        settings: PlannerSettings | None = None,
+        /,
         *,
-        dt: float = 0.01,
-        profile: str = "quick",
-        ablation: str = "full",
-        sampling: str | None = None,
-        reward: Mapping[str, float] | None = None,
-        paper_reward: Mapping[str, float] | None = None,
-        variant: str | None = None,
-        config: PPOConfig | None = None,
-        save_dir: str | Path | None = None,
         arm: ArmLengths | None = None,
+        **overrides: Any,
     ) -> None:
-        super().__init__(dt=dt)
-        if variant is not None:
-            check_variant(variant)
-        if config is None:
-            overrides = {"sampling": sampling} if sampling is not None else {}
-            config = make_config(profile, ablation, variant=variant or "paper", **overrides)
-        elif not isinstance(config, PPOConfig):
-            raise InputError(f"expected a PPOConfig, got {type(config).__name__}", field="config")
-        elif variant is not None:
-            config = with_variant(config, variant)
-        _check_reward_kind(config.variant, reward, paper_reward)
-        if reward:
-            config = replace(config, reward=_changed(config.reward, reward, "reward"))
-        if paper_reward:
-            config = replace(
-                config, paper_reward=_changed(config.paper_reward, paper_reward, "paper_reward")
-            )
-        self.config = config
+        super().__init__(settings, **overrides)
+        assert isinstance(self.settings, PPOSettings)
+        self.config: PPOConfig = self.settings.ppo_config()
+        save_dir = self.settings.save_dir
         self.save_dir = Path(save_dir) if save_dir is not None else None
         self.arm = arm or ArmLengths.from_defaults()
 
@@ -124,10 +67,6 @@ class PPOPlanner(Planner):
     def keypoint_tolerance(self) -> float:
         """Stage-1 threshold of the keypoint reward (eq. 11) [rad]: what the reward aims for."""
         return self.config.keypoint_tolerance
-
-    def params(self) -> dict[str, Any]:
-        """Stored parameters: dt and the whole config."""
-        return {**super().params(), "config": self.config.to_dict()}
 
     @staticmethod
     def load(path: str | Path) -> TrainedPolicy:
@@ -181,26 +120,3 @@ class PPOPlanner(Planner):
             elapsed = sum(r.train_time_s for r in trained.runs) + time.perf_counter() - start
             results.append(self._check_output(output, kp, limits, elapsed))
         return results
-
-
-def _check_reward_kind(
-    variant: str, reward: Mapping[str, float] | None, paper_reward: Mapping[str, float] | None
-) -> None:
-    """Refuse reward settings that ``variant`` would ignore (``reward`` sets the reconstructed
-    reward, ``paper_reward`` the printed one).
-
-    Raises:
-        InputError: naming the option, the variant and the option that applies.
-    """
-    uses = (("reward", reward, "reconstructed", "the reconstructed reward"),
-            ("paper_reward", paper_reward, "paper", "the printed reward"))  # fmt: skip
-    for option, settings, own, what in uses:
-        if settings and variant != own:
-            other = next(o for o, _, v, _ in uses if v == variant)
-            name = next(iter(settings))
-            raise InputError(
-                f"sets {what}, which variant {variant!r} does not use: set {other} or "
-                f"variant={own!r}",
-                field=f"{option}.{name}",
-                value=settings[name],
-            )

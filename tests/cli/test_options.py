@@ -53,7 +53,7 @@ def keypoint_table(tmp_path_factory: pytest.TempPathFactory) -> Path:
     [
         ("toppra.hold_duraton=true", "did you mean 'hold_duration'"),
         ("toppa.hold_duration=true", "did you mean 'toppra'"),
-        ("spline.hold_duration=true", "spline has no parameter 'hold_duration'"),
+        ("spline.hold_duration=true", "spline has no setting 'hold_duration'"),
         ("ruckig.max_time_scale=1", "'ruckig' is not among the planners run"),
         ("toppra=true", "expected PLANNER.KEY=VALUE"),
         ("toppra.max_time_scale=-3", "max_time_scale"),

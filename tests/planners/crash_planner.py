@@ -3,14 +3,37 @@
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
-from trajbench.planners.base import PlanOutput
+from trajbench.planners.base import PlannerSettings, PlanOutput
 from trajbench.planners.quintic import QuinticPlanner
+from trajbench.settings import setting
 from trajbench.types import Keypoints, Limits
+
+
+@dataclass(frozen=True)
+class CrashSettings(PlannerSettings):
+    owner: ClassVar[str] = "crash"
+    marker_dir: str = setting("", doc="folder of the crash markers")
+    crashes: int = setting(1, bounds=(0, 100), doc="deaths per trial")
+    only: str = setting("", doc="crash only on trials whose id contains this")
+
+
+@dataclass(frozen=True)
+class SlowSettings(PlannerSettings):
+    owner: ClassVar[str] = "slow"
+    delay_s: float = setting(0.2, unit="s", bounds=(0.0, 3600.0), doc="sleep before planning")
+
+
+@dataclass(frozen=True)
+class BlockingSettings(PlannerSettings):
+    owner: ClassVar[str] = "blocking"
+    seconds: float = setting(30.0, unit="s", bounds=(0.0, 3600.0), doc="time in C code")
+    fail_after_signal: bool = setting(False, doc="SIGINT itself and report a solver failure")
 
 
 class CrashingPlanner(QuinticPlanner):
@@ -23,14 +46,14 @@ class CrashingPlanner(QuinticPlanner):
     """
 
     name: ClassVar[str] = "crash"
+    Settings: ClassVar[type[PlannerSettings]] = CrashSettings
 
-    def __init__(
-        self, *, dt: float = 0.01, marker_dir: str = "", crashes: int = 1, only: str = ""
-    ) -> None:
-        super().__init__(dt=dt)
-        self.marker_dir = Path(marker_dir)
-        self.crashes = crashes
-        self.only = only
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        assert isinstance(self.settings, CrashSettings)
+        self.marker_dir = Path(self.settings.marker_dir)
+        self.crashes = self.settings.crashes
+        self.only = self.settings.only
 
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         tag = keypoints.source.replace("/", "_")
@@ -45,10 +68,12 @@ class SlowPlanner(QuinticPlanner):
     """Plans as quintic after sleeping ``delay_s``, so that a test can kill a run mid-way."""
 
     name: ClassVar[str] = "slow"
+    Settings: ClassVar[type[PlannerSettings]] = SlowSettings
 
-    def __init__(self, *, dt: float = 0.01, delay_s: float = 0.2) -> None:
-        super().__init__(dt=dt)
-        self.delay_s = delay_s
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        assert isinstance(self.settings, SlowSettings)
+        self.delay_s = self.settings.delay_s
 
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         import time
@@ -63,13 +88,13 @@ class BlockingPlanner(QuinticPlanner):
     sends its own process SIGINT and reports a solver failure, as CasADi does for a Ctrl-C."""
 
     name: ClassVar[str] = "blocking"
+    Settings: ClassVar[type[PlannerSettings]] = BlockingSettings
 
-    def __init__(
-        self, *, dt: float = 0.01, seconds: float = 30.0, fail_after_signal: bool = False
-    ) -> None:
-        super().__init__(dt=dt)
-        self.seconds = seconds
-        self.fail_after_signal = fail_after_signal
+    def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
+        super().__init__(settings, **overrides)
+        assert isinstance(self.settings, BlockingSettings)
+        self.seconds = self.settings.seconds
+        self.fail_after_signal = self.settings.fail_after_signal
 
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         import hashlib

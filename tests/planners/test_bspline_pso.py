@@ -135,4 +135,4 @@ def test_two_keypoints_are_too_few(limits) -> None:
 def test_bad_options_raise_input_error(kwargs, field) -> None:
     with pytest.raises(InputError) as err:
         BSplinePSOPlanner(**kwargs)
-    assert err.value.field == field
+    assert err.value.field == f"bspline-pso.{field}"

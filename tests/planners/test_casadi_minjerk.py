@@ -245,7 +245,7 @@ def test_tracking_weight_pulls_towards_the_reference(limits) -> None:
 def test_bad_options_raise_input_error(kwargs, field) -> None:
     with pytest.raises(InputError) as err:
         CasadiMinJerkPlanner(**kwargs)
-    assert err.value.field == field
+    assert err.value.field == f"casadi-minjerk.{field}"
 
 
 def test_polish_and_residual_of_a_known_box_qp() -> None:

@@ -133,4 +133,4 @@ def test_never_uses_intermediate_positions() -> None:
 def test_bad_time_scale_raises() -> None:
     with pytest.raises(InputError) as err:
         RuckigPlanner(max_time_scale=0.5)
-    assert err.value.field == "max_time_scale"
+    assert err.value.field == "ruckig.max_time_scale"

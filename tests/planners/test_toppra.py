@@ -107,4 +107,4 @@ def test_keypoint_outside_range_of_motion_is_infeasible(keypoints, limits) -> No
 def test_bad_time_scale_raises() -> None:
     with pytest.raises(InputError) as err:
         ToppraPlanner(max_time_scale=np.nan)
-    assert err.value.field == "max_time_scale"
+    assert err.value.field == "toppra.max_time_scale"

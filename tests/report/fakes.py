@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from tests.helpers import drinking_like_keypoints
 from trajbench import registry
 from trajbench.metrics.catalogue import MetricRow
+from trajbench.planner_options import resolve
 from trajbench.robot import load_profile
 from trajbench.store import ResultsStore
 from trajbench.tasks import RunRecord
@@ -145,11 +146,10 @@ def _run(
     kp = _keypoints(i)
     ppo = name.startswith("ppo")
     q = _plan("spline-v1" if ppo else f"{name}-v1", kp)
-    params: dict[str, object] = {"dt": 0.01}
+    params = resolve(registry.spec(f"{name}-v1")).to_dict()
     series: tuple[tuple[str, str, float, np.ndarray], ...] = ()
     if ppo:
         q = q + np.deg2rad(0.3) * np.sin(np.linspace(0, 3 * np.pi, len(q)))[:, None]
-        params["config"] = {"ablation": "full" if name == "ppo" else "tracking"}
         curve = -50 + 45 * (1 - np.exp(-np.arange(REWARD_EPISODES) / 10.0)) + seed
         series = (("episode_reward", "all", 1.0, curve),)
     metrics = tuple(m for m in _scaled(f, i, seed, n_seeds) if m.name not in drop)

@@ -21,13 +21,14 @@ from numpy.testing import assert_allclose
 
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.metrics.kinematics import standard_deviations
+from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.report import claims as check
 from trajbench.report.claims import HELD, NOT_HELD, REDUCTION, ClaimResult
 from trajbench.report.content import build_content
 from trajbench.report.data import load_report_data
 from trajbench.report.paper import HEADLINE_CLAIMS, TABLE_2, TABLE_3, TABLE_4
 from trajbench.report.runset import build_run_set
-from trajbench.store import ResultsStore
+from trajbench.store import ResultsStore, stored_settings
 from trajbench.tasks import RunRecord
 from trajbench.types import Trajectory
 from trajbench.validate.mujoco_model import ExoModel
@@ -255,12 +256,14 @@ def test_a_reading_that_reproduces_is_named(tmp_path: Path) -> None:
 
 
 def test_the_learning_is_measured_against_the_reference_ppo_corrected() -> None:
-    rest = {"config": {"variant": "paper", "env": {"rest_ends": True}}}
-    cubic = {"config": {"variant": "reconstructed", "env": {"rest_ends": False}}}
+    rest = PPOSettings(variant="paper")
+    cubic = PPOSettings(variant="reconstructed")
     assert check.learning_reference([rest, rest]) == "quintic-c4"
     assert check.learning_reference([cubic]) == "spline"
     assert check.learning_reference([rest, cubic]) == "spline", "mixed runs: the cubic default"
-    assert check.learning_reference([{}]) == "spline", "a policy stored before the variants"
+    old = stored_settings("ppo-v1", {"dt": 0.01, "config": {"ablation": "full"}})
+    assert check.learning_reference([old]) == "spline", "a policy stored before the variants"
+    assert check.learning_reference([None]) == "spline", "settings this version cannot read"
     assert check.learning_reference([]) == "spline"
 
 

@@ -21,7 +21,10 @@ from tests.report.fakes import (
     TRIALS,
     build_fake_db,
 )
+from trajbench import registry
 from trajbench.errors import InputError
+from trajbench.planner_options import resolve
+from trajbench.planners.ppo.config import make_config
 from trajbench.report import write_report
 from trajbench.report.claims import (
     HELD,
@@ -149,14 +152,22 @@ def test_ablation_table(content: ReportContent, tmp_path: Path) -> None:
 
 
 def test_ablation_labels() -> None:
-    assert ablation_of("ppo-ablation-tracking", {}) == "tracking"
-    assert ablation_of("ppo", {"config": {"ablation": "full"}}) == "full"
-    assert ablation_of("ppo", {"ablation": "tracking+smooth+jerk"}) == "tracking+smooth+jerk"
-    assert ablation_of("quintic", {"dt": 0.01}) is None
-    assert run_label("ppo", {"config": {"ablation": "tracking"}}) == "ppo[tracking]"
-    assert run_label("ppo", {"config": {"ablation": "full"}}) == "ppo"
-    assert run_label("ppo-ablation-tracking", {"ablation": "tracking"}) == "ppo-ablation-tracking"
-    assert run_label("ppo-ablation-full", {"ablation": "full"}) == "ppo", "the method itself"
+    def settings(planner_id: str, **overrides):
+        return resolve(registry.spec(planner_id), overrides=overrides)
+
+    assert ablation_of(settings("ppo-ablation-tracking-v1")) == "tracking"
+    assert ablation_of(settings("ppo-v1")) == "full"
+    assert (
+        ablation_of(settings("ppo-v1", ablation="tracking+smooth+jerk")) == "tracking+smooth+jerk"
+    )
+    assert ablation_of(settings("ppo-v1", config=make_config("test", "tracking"))) == "tracking"
+    assert ablation_of(settings("quintic-v1")) is None
+    assert run_label("ppo-v1", settings("ppo-v1", ablation="tracking")) == "ppo[tracking]"
+    assert run_label("ppo-v1", settings("ppo-v1")) == "ppo"
+    tracking = settings("ppo-ablation-tracking-v1")
+    assert run_label("ppo-ablation-tracking-v1", tracking) == "ppo-ablation-tracking"
+    full = settings("ppo-ablation-full-v1")
+    assert run_label("ppo-ablation-full-v1", full) == "ppo", "the method itself"
 
 
 def test_table4_stands_beside_the_ablation(content: ReportContent) -> None:

@@ -29,12 +29,14 @@ def test_grid_is_the_cartesian_product() -> None:
 
 def test_random_points_are_seeded(tmp_path: Path) -> None:
     text = """name = "r"\nplanner = "ppo"\nsearch = "random"\nsamples = 6\nseed = {seed}
-[space]\n"reward.w_jerk" = {{ low = 0.1, high = 10.0, log = true }}\n"reward.w_vel" = [1, 2]\n"""
+[space]\n"paper_reward.lam" = {{ low = 0.1, high = 10.0, log = true }}
+"paper_reward.w_velocity" = [1, 2]\n"""
     a = points(load_sweep(_write(tmp_path, text.format(seed=3))))
     b = points(load_sweep(_write(tmp_path, text.format(seed=3))))
     c = points(load_sweep(_write(tmp_path, text.format(seed=4))))
     assert a == b and a != c and len(a) == 6
-    assert all(0.1 <= p["reward.w_jerk"] <= 10.0 and p["reward.w_vel"] in (1, 2) for p in a)
+    assert all(0.1 <= p["paper_reward.lam"] <= 10.0 and p["paper_reward.w_velocity"] in (1, 2)
+               for p in a)  # fmt: skip
 
 
 def test_dotted_names_nest() -> None:

@@ -28,12 +28,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from trajbench.errors import InputError
 from trajbench.metrics.catalogue import CATALOGUE
+from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.report.data import BASELINE_PLANNER, JOINTS, PAPER_PLANNER
 from trajbench.report.paper import (
     HEADLINE_CLAIMS,
@@ -64,11 +64,11 @@ REST_END_REFERENCE = "quintic-c4"
 the keypoints at rest at both ends, the same curve as ``quintic-c4``)."""
 
 
-def learning_reference(runs_params: Iterable[Mapping[str, Any]]) -> str:
-    """The planner whose plan ``ppo`` corrected, from the stored parameters of its runs:
+def learning_reference(runs_settings: Iterable[object]) -> str:
+    """The planner whose plan ``ppo`` corrected, from the typed settings of its runs:
     :data:`REST_END_REFERENCE` when every run had eq. 14's rest ends, else
     :data:`LEARNING_REFERENCE`."""
-    rest = [bool(p.get("config", {}).get("env", {}).get("rest_ends", False)) for p in runs_params]
+    rest = [isinstance(s, PPOSettings) and s.rest_ends for s in runs_settings]
     return REST_END_REFERENCE if rest and all(rest) else LEARNING_REFERENCE
 
 

@@ -12,21 +12,25 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from trajbench.store import ResultsStore
+from trajbench import registry
+from trajbench.errors import InputError
+from trajbench.planners.ppo.settings import PPOSettings
+from trajbench.registry import split_id
+from trajbench.store import ResultsStore, stored_settings
+
+if TYPE_CHECKING:
+    from trajbench.planners.base import PlannerSettings
 
 BASELINE_PLANNER = "quintic"
 """The planner every other is compared against (the paper's fifth-order polynomial)."""
 
 PAPER_PLANNER = "ppo"
 """The paper's method, whose measured reductions the claims check reads."""
-
-ABLATION_PREFIX = "ppo-ablation-"
-"""Planner names of Table 4 ablation runs registered as planners of their own."""
 
 FULL_ABLATION = "full"
 """The ablation name of the complete reward (the ``ppo`` planner itself)."""
@@ -37,36 +41,28 @@ JOINTS: tuple[str, ...] = ("1", "2", "3", "4")
 OK_STATUS = "ok"
 
 
-def ablation_of(planner: str, params: dict[str, Any]) -> str | None:
-    """The Table 4 ablation a run belongs to, or None for a run outside the ablation.
-
-    Args:
-        planner: the run's planner name.
-        params: the run's stored parameters (``params_json``).
-
-    Returns:
-        The suffix of a ``ppo-ablation-*`` planner name, else the ``ablation`` key of the
-        parameters (top level or in their ``config``), else None.
-    """
-    if planner.startswith(ABLATION_PREFIX):
-        return planner[len(ABLATION_PREFIX) :]
-    for where in (params, params.get("config")):
-        if isinstance(where, dict) and "ablation" in where:
-            return str(where["ablation"])
-    return None
+def ablation_of(settings: PlannerSettings | None) -> str | None:
+    """The Table 4 reward a run trained with (``full`` for the paper's method), or None for a
+    run of a planner without one."""
+    return settings.table4_ablation if isinstance(settings, PPOSettings) else None
 
 
-def run_label(planner: str, params: dict[str, Any]) -> str:
-    """The display label of a run: the planner name, or ``NAME[ABLATION]`` for an ablation
-    variant that shares its planner name with the full method. The full reward's own ablation
-    planner (``ppo-ablation-full``, what ``--ablation`` runs in place of ``ppo``) is the method
-    itself and is labelled ``ppo``."""
-    ablation = ablation_of(planner, params)
-    if planner == ABLATION_PREFIX + FULL_ABLATION:
-        return PAPER_PLANNER
-    if ablation is None or ablation == FULL_ABLATION or planner.startswith(ABLATION_PREFIX):
-        return planner
-    return f"{planner}[{ablation}]"
+def run_label(planner_id: str, settings: PlannerSettings | None) -> str:
+    """The display label of a run: the planner name, or ``NAME[ABLATION]`` for a Table 4
+    reward other than the full one set on a planner that does not fix it. The full reward's own
+    ablation planner (``ppo-ablation-full``, what ``--ablation`` runs in place of ``ppo``) is the
+    method itself and is labelled ``ppo``."""
+    name = split_id(planner_id)[0]
+    ablation = ablation_of(settings)
+    if ablation is None:
+        return name
+    try:
+        fixed = "ablation" in registry.spec(planner_id).kwargs
+    except InputError:  # a planner not registered here
+        fixed = False
+    if fixed:
+        return PAPER_PLANNER if ablation == FULL_ABLATION else name
+    return name if ablation == FULL_ABLATION else f"{name}[{ablation}]"
 
 
 def _decode(text: str | None) -> dict[str, Any]:
@@ -148,9 +144,11 @@ def load_report_data(store: ResultsStore, experiment_id: int | None = None) -> R
     runs = store.runs(eid)
     runs["params"] = pd.Series([_decode(p) for p in runs["params_json"]], index=runs.index)
     runs["info"] = pd.Series([_decode(i) for i in runs["info_json"]], index=runs.index)
-    pairs = list(zip(runs["planner"], runs["params"], strict=True))
-    ablations = [ablation_of(p, d) for p, d in pairs]
-    runs["label"] = [run_label(p, d) for p, d in pairs]
+    settings = [stored_settings(i, p) for i, p in zip(runs["planner_id"], runs["params"],
+                                                      strict=True)]  # fmt: skip
+    runs["settings"] = pd.Series(settings, index=runs.index, dtype=object)
+    ablations = [ablation_of(s) for s in settings]
+    runs["label"] = [run_label(i, s) for i, s in zip(runs["planner_id"], settings, strict=True)]
     runs["variant"] = [a is not None and a != FULL_ABLATION for a in ablations]
     runs["ablation"] = pd.Series(ablations, index=runs.index, dtype=object)
     metrics = store.metrics(eid, source=None)

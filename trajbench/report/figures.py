@@ -45,7 +45,7 @@ from trajbench.plot import (
     sd_bars,
 )
 from trajbench.plot.bands import N_POINTS
-from trajbench.report.data import ABLATION_PREFIX, JOINTS, PAPER_PLANNER, ReportData
+from trajbench.report.data import JOINTS, ReportData
 from trajbench.report.runset import MEAN_OF_JOINTS, RunSet
 from trajbench.report.tables import SD_METRICS, Comparisons
 from trajbench.store import ResultsStore
@@ -387,11 +387,7 @@ def change_figure(comparisons: Comparisons) -> ReportFigure:
 
 def reward_curves_by_label(store: ResultsStore, data: ReportData) -> dict[str, list[np.ndarray]]:
     """Per label of a PPO planner, the episode-reward curve of each run that stored one."""
-    runs = data.runs[
-        (data.runs["planner"] == PAPER_PLANNER)
-        | data.runs["planner"].str.startswith(ABLATION_PREFIX)
-        | data.runs["ablation"].notna()
-    ]
+    runs = data.runs[data.runs["ablation"].notna()]  # every run of a PPO planner
     out: dict[str, list[np.ndarray]] = {}
     for run in runs.itertuples():
         run_id: int = run.id  # type: ignore[assignment]

@@ -1,0 +1,39 @@
+"""The largest sizes a user may ask for, and where each bound comes from.
+
+Every size a user controls (the sample period, the number of keypoints, seeds, a sweep's points)
+is checked against these before any work starts, so that a request that cannot finish in memory
+or in time is refused with the value and the largest one accepted (``docs/cli.md``).
+"""
+
+from __future__ import annotations
+
+DT_MIN_S = 1e-3
+"""Shortest output sample period [s]: the robot link's fastest stream (1 kHz) and the MuJoCo
+model's time step (1 ms); a finer plan could be neither streamed nor replayed."""
+
+DT_MAX_S = 0.05
+"""Longest output sample period [s]: at 20 keypoints over the shortest UE-ADL trials (about
+3 s, 0.16 s between keypoints) a plan still has 3 samples a segment."""
+
+MAX_PLAN_SAMPLES = 100_000
+"""Most samples of one planned trajectory: 100 s at the 1 kHz of :data:`DT_MIN_S`. The
+minimum-jerk problem (the ``casadi-minjerk`` planner and the eq. 14 optimum of every run) holds
+about 20 variables and 4 KiB of solver memory a sample; 100 000 samples are about 0.4 GiB, what
+one of two workers may take on a 2-core, 24 GiB machine with room to spare."""
+
+MAX_KEYPOINTS = 200
+"""Most keypoints K of a trial: 10 times the paper's 20. The keypoint reward of the PPO method
+is a sum over them and the minimum-jerk optimum has one passage constraint set each; past a few
+hundred the optimum's solve time grows from seconds to minutes."""
+
+MAX_SEEDS = 100
+"""Most seeds of a stochastic planner per trial (each is a full training of ``ppo``)."""
+
+MAX_SWEEP_POINTS = 10_000
+"""Most points of one sweep (each point is an experiment of its own in the results file)."""
+
+
+def largest(name: str, value: float, bound: float, unit: str = "") -> str:
+    """A refusal's text: ``"NAME VALUE exceeds the largest accepted, BOUND UNIT"``."""
+    tail = f" {unit}" if unit else ""
+    return f"{name} {value:g}{tail} is beyond the largest accepted, {bound:g}{tail}"
