@@ -132,6 +132,7 @@ def run_experiment(
                 versions=provenance.versions(),
                 git_commit=provenance.git_commit(),
                 host=provenance.host(),
+                limits=limits,
             )
     except BaseException:
         store.close()

@@ -31,15 +31,18 @@ import pandas as pd
 from trajbench.errors import InputError
 from trajbench.metrics.catalogue import MetricRow, spec
 from trajbench.tasks import RunRecord
+from trajbench.types import Limits
 
 if TYPE_CHECKING:
+    from trajbench.experiment import ExperimentConfig
     from trajbench.planners.base import PlannerSettings
 
 RESULTS_FILE = "results.sqlite"
 """The results database's file name inside a results folder."""
 
-SCHEMA_VERSION = 2
-"""Version of the schema below; 1 lacked the run's keypoint tolerance and passage times."""
+SCHEMA_VERSION = 3
+"""Version of the schema below; 1 lacked the run's keypoint tolerance and passage times, 2 the
+experiment's limits."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -52,7 +55,8 @@ CREATE TABLE IF NOT EXISTS experiment (
     config_json TEXT NOT NULL,
     versions_json TEXT NOT NULL,
     git_commit TEXT,
-    host TEXT NOT NULL
+    host TEXT NOT NULL,
+    limits_json TEXT
 );
 CREATE TABLE IF NOT EXISTS trial (
     experiment_id INTEGER NOT NULL REFERENCES experiment(id) ON DELETE CASCADE,
@@ -119,6 +123,9 @@ MIGRATIONS: dict[int, str] = {
     ALTER TABLE run ADD COLUMN passage_times_json TEXT;
     UPDATE run SET keypoint_tolerance = json_extract(info_json, '$.keypoint_tolerance'),
                    passage_times_json = json_extract(info_json, '$.passage_times');
+    """,
+    2: """
+    ALTER TABLE experiment ADD COLUMN limits_json TEXT;
     """,
 }
 """SQL that brings a database of version N to version N + 1."""
@@ -340,14 +347,27 @@ class ResultsStore:
         versions: dict[str, str],
         git_commit: str | None,
         host: str,
+        limits: Limits | None = None,
     ) -> int:
-        """Insert an experiment in status ``running``; returns its id."""
+        """Insert an experiment in status ``running``; returns its id.
+
+        Args:
+            name: a label.
+            created_utc: ISO time.
+            config: the experiment's config (``ExperimentConfig.to_dict``).
+            versions: package versions.
+            git_commit: the source's commit, if known.
+            host: the machine.
+            limits: the joint limits every run planned under (read back by :meth:`limits`).
+        """
+        limits_json = to_json(limits.to_dict()) if limits is not None else None
         with self.transaction() as c:
             cur = c.execute(
                 "INSERT INTO experiment (name, created_utc, status, config_json, versions_json,"
-                " git_commit, host) VALUES (?, ?, 'running', ?, ?, ?, ?)",
-                (name, created_utc, to_json(config), to_json(versions), git_commit, host),
-            )
+                " git_commit, host, limits_json) VALUES (?, ?, 'running', ?, ?, ?, ?, ?)",
+                (name, created_utc, to_json(config), to_json(versions), git_commit, host,
+                 limits_json),
+            )  # fmt: skip
             return int(cur.lastrowid or 0)
 
     def add_trials(self, experiment_id: int, trials: Iterable[dict[str, Any]]) -> None:
@@ -513,7 +533,44 @@ class ResultsStore:
         out = dict(zip([d[0] for d in cur.description], row, strict=True))
         out["config"] = json.loads(out.pop("config_json"))
         out["versions"] = json.loads(out.pop("versions_json"))
+        limits = out.pop("limits_json", None)
+        out["limits"] = json.loads(limits) if limits else None
         return out
+
+    def experiment_config(self, experiment_id: int) -> ExperimentConfig:
+        """The typed config an experiment ran with.
+
+        Raises:
+            InputError: no such experiment, or a config this version cannot read.
+        """
+        from trajbench.experiment import ExperimentConfig
+
+        try:
+            return ExperimentConfig.from_dict(self.experiment(experiment_id)["config"])
+        except (InputError, TypeError) as exc:
+            raise InputError(f"experiment {experiment_id}: unreadable config: {exc}",
+                             source=str(self.path), field="config") from None  # fmt: skip
+
+    def limits(self, experiment_id: int) -> Limits:
+        """The joint limits an experiment planned under (resolved again from its robot and
+        patient profiles for a file written before they were stored).
+
+        Raises:
+            InputError: no such experiment, or limits that cannot be read or resolved.
+        """
+        stored = self.experiment(experiment_id)["limits"]
+        if stored is not None:
+            return Limits.from_dict(stored)
+        return self.experiment_config(experiment_id).limits
+
+    def run_settings(self, run_id: int) -> PlannerSettings | None:
+        """The typed settings one run planned with (:func:`stored_settings`)."""
+        row = self.conn.execute(
+            "SELECT planner_id, params_json FROM run WHERE id = ?", (run_id,)
+        ).fetchone()
+        if row is None:
+            raise InputError(f"no run {run_id}", source=str(self.path), field="run")
+        return stored_settings(str(row[0]), json.loads(row[1]))
 
     def runs(self, experiment_id: int) -> pd.DataFrame:
         """The runs of an experiment."""
@@ -567,20 +624,23 @@ class ResultsStore:
             value = float("nan") if value is None else float(value)
             metrics.setdefault(int(run_id), []).append(MetricRow(str(joint), str(name), value))
         out = []
-        for row in self.conn.execute(
+        cur = self.conn.execute(
             "SELECT id, trial, planner, planner_id, seed, status, message, plan_time_s,"
             " params_json, info_json, keypoint_tolerance, passage_times_json FROM run"
             " WHERE experiment_id = ? ORDER BY id",
             (experiment_id,),
-        ):
-            run_id, trial, planner, planner_id, seed, status, message, plan_time = row[:8]
-            params, info, tol, passage = row[8:]
+        )
+        names = [d[0] for d in cur.description]
+        for values in cur:
+            r = dict(zip(names, values, strict=True))
+            plan_time, tol, passage = r["plan_time_s"], r["keypoint_tolerance"], r[
+                "passage_times_json"]  # fmt: skip
             out.append(RunRecord(
-                trial=str(trial), planner=str(planner), planner_id=str(planner_id),
-                seed=int(seed), status=str(status), message=str(message),
+                trial=str(r["trial"]), planner=str(r["planner"]), planner_id=str(r["planner_id"]),
+                seed=int(r["seed"]), status=str(r["status"]), message=str(r["message"]),
                 plan_time_s=None if plan_time is None else float(plan_time),
-                params=json.loads(params), info=json.loads(info),
-                metrics=tuple(metrics.get(int(run_id), ())),
+                params=json.loads(r["params_json"]), info=json.loads(r["info_json"]),
+                metrics=tuple(metrics.get(int(r["id"]), ())),
                 keypoint_tolerance=None if tol is None else float(tol),
                 passage_times=None if passage is None else tuple(json.loads(passage)),
             ))  # fmt: skip

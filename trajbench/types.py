@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import functools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
@@ -254,6 +254,26 @@ class Limits:
                     field="v_safe",
                     joint=joint,
                 )
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """Per field, its 4 values (SI units) as a list."""
+        return {name: [float(v) for v in getattr(self, name)] for name in LIMIT_FIELDS}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Sequence[float]]) -> Limits:
+        """The inverse of :meth:`to_dict`.
+
+        Raises:
+            InputError: a missing field or a value :class:`Limits` refuses.
+        """
+        missing = [name for name in LIMIT_FIELDS if name not in data]
+        if missing:
+            raise InputError(f"limits lack {missing}", field="limits")
+        return cls(**{name: np.asarray(data[name], dtype=float) for name in LIMIT_FIELDS})
+
+
+LIMIT_FIELDS = ("q_min", "q_max", "v_max", "a_max", "j_max", "v_safe")
+"""The fields of :class:`Limits`, in order."""
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from trajbench.errors import InputError
+from trajbench.experiment import ExperimentConfig
 from trajbench.inputs import check_table, read_json
 from trajbench.metrics.catalogue import LOWER, NONE, Tolerance, gate_tolerances
 from trajbench.report.data import (
@@ -39,20 +40,11 @@ BASELINE_FORMAT = "trajbench-baseline-1"
 SIGNIFICANT_DIGITS = 6
 """Baseline values are stored with this many significant digits (well inside every tolerance)."""
 
-CONFIG_KEYS = (
-    "dataset",
-    "planners",
-    "subjects",
-    "side",
-    "keypoints",
-    "seeds",
-    "dt",
-    "fit",
-    "robot",
-    "patient",
-    "profile",
+CONFIG_KEYS = tuple(
+    k for k in ExperimentConfig.field_names() if k not in ("planner_kwargs", "profile", "name")
 )
-"""Config fields recorded in the baseline; a run that differs in them gets a warning."""
+"""Config fields recorded in the baseline; a run that differs in them gets a warning (the
+training profile and the planner options are each run's settings, not the experiment's)."""
 
 TOLERANCES: dict[str, Tolerance] = gate_tolerances()
 """Tolerance of each metric, from the catalogue (by name; ``SOURCE:NAME`` uses NAME's)."""
@@ -100,6 +92,7 @@ def aggregates(data: ReportData) -> dict[str, dict[str, Any]]:
 def make_baseline(data: ReportData) -> dict[str, Any]:
     """The baseline document of an experiment."""
     e = data.experiment
+    config = ExperimentConfig.from_dict(e["config"])
     return {
         "format": BASELINE_FORMAT,
         "about": "Regression baseline of `trajbench check`: per planner, run and status counts"
@@ -111,7 +104,7 @@ def make_baseline(data: ReportData) -> dict[str, Any]:
             "git_commit": e["git_commit"],
             "host": e["host"],
             "finished_utc": e["finished_utc"],
-            "config": {k: e["config"].get(k) for k in CONFIG_KEYS},
+            "config": {k: _norm(getattr(config, k)) for k in CONFIG_KEYS},
         },
         "tolerances": {
             **{k: asdict(v) for k, v in TOLERANCES.items()},
@@ -417,11 +410,11 @@ class CheckResult:
 
 def _config_warnings(baseline: dict[str, Any], data: ReportData) -> list[str]:
     old = (baseline.get("source") or {}).get("config") or {}
-    now = data.experiment["config"]
+    now = ExperimentConfig.from_dict(data.experiment["config"])
     return [
-        f"config {k!r} is {now.get(k)!r}, the baseline's is {old[k]!r}"
+        f"config {k!r} is {getattr(now, k)!r}, the baseline's is {old[k]!r}"
         for k in CONFIG_KEYS
-        if k in old and _norm(old[k]) != _norm(now.get(k))
+        if k in old and _norm(old[k]) != _norm(getattr(now, k))
     ]
 
 

@@ -8,6 +8,7 @@ import re
 from collections.abc import Iterable
 from html import escape
 
+from trajbench.experiment import ExperimentConfig
 from trajbench.report.content import ReportContent
 from trajbench.report.figures import SUBJECT_GROUP, AbsentFigure, FigureImage, ReportFigure
 from trajbench.report.paper import PAPER_CITATION
@@ -125,7 +126,7 @@ def _subjects(content: ReportContent) -> str:
 def render_html(content: ReportContent) -> str:
     """The whole report as one HTML document."""
     data = content.data
-    config = data.experiment["config"]
+    config = ExperimentConfig.from_dict(data.experiment["config"])
     planners = ", ".join(data.labels) or "none"
     parts = [
         "<!DOCTYPE html>",
@@ -136,7 +137,7 @@ def render_html(content: ReportContent) -> str:
         f'<body data-figures="{escape(" ".join(drawn_figure_ids(content)))}"'
         f' data-units="{escape(content.units)}">',
         f"<h1>{escape(content.title)}</h1>",
-        f"<p>Dataset <b>{escape(str(config.get('dataset', '?')))}</b>, {len(data.trials)} trials,"
+        f"<p>Dataset <b>{escape(config.dataset)}</b>, {len(data.trials)} trials,"
         f" {len(data.runs)} runs; planners: {escape(planners)}. Units: {escape(content.units)}."
         f" Compared against: {escape(PAPER_CITATION)}.</p>",
         f'<p id="run-set">{escape(content.run_set.describe())}</p>',

@@ -21,7 +21,7 @@ import numpy as np
 
 from trajbench.errors import InputError, TrajbenchError
 from trajbench.metrics.catalogue import MetricRow
-from trajbench.robot import load_profile, resolve_limits
+from trajbench.robot import load_profile
 from trajbench.store import ResultsStore, results_db
 from trajbench.types import Trajectory
 from trajbench.validate.drive import DriveSettings
@@ -166,7 +166,7 @@ def validate_results(
     folder = db.parent
     with ResultsStore(db, must_exist=True) as store:
         eid = experiment_id if experiment_id is not None else store.latest_experiment()
-        config = store.experiment(eid)["config"]
+        config = store.experiment_config(eid)
         runs = store.runs(eid)
         trials = store.trials(eid).set_index("trial")
         if planners:
@@ -178,8 +178,8 @@ def validate_results(
                     field="planners",
                 )
             runs = runs[runs.planner.isin(planners)]
-        profile = load_profile(config.get("robot", "rehab4dof"))
-        limits = resolve_limits(config.get("robot", "rehab4dof"), config.get("patient"))
+        profile = load_profile(config.robot)
+        limits = store.limits(eid)
         execute = _executor(source, mode=mode, link=link, key_file=key_file, drive=drive)
         stored_as = "mujoco-servo" if source == "mujoco" and mode == "servo" else source
         models: dict[tuple[str, str], ExoModel] = {}
