@@ -1,7 +1,8 @@
 """Kinematic metrics of one trajectory, per joint: spreads, peaks, jerk cost and limit violations.
 
-Velocity, acceleration and jerk come only from :attr:`trajbench.types.Trajectory.qd`, ``.qdd`` and
-``.qddd`` (:func:`trajbench.types.finite_differences`), so every planner is measured the same way.
+Velocity, acceleration and jerk come only from :attr:`trajbench.types.Trajectory.qd`, ``.qdd``
+and ``.qddd`` (:func:`trajbench.derivatives.finite_differences`), so every planner is measured the
+same way.
 Equations and conventions: ``docs/metrics.md``.
 """
 

@@ -49,20 +49,13 @@ from numpy.typing import NDArray
 
 from trajbench.checks import EXACT_KEYPOINT_TOL
 from trajbench.curves import jerk_cost, reference_spline
+from trajbench.derivatives import finite_differences
 from trajbench.errors import PlanFailure
 from trajbench.planners.base import DEFAULT_DT, Planner, PlannerSettings, PlanOutput
 from trajbench.planners.feasibility import fixed_timing_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import keypoint_grid_times, plan_sample_times, sample_count
 from trajbench.settings import setting
-from trajbench.types import (
-    JOINT_NAMES,
-    N_JOINTS,
-    Keypoints,
-    Limits,
-    Status,
-    Trajectory,
-    finite_differences,
-)
+from trajbench.types import JOINT_NAMES, N_JOINTS, Keypoints, Limits, Status, Trajectory
 
 DEFAULT_TOLERANCE = 0.01
 """Default keypoint tolerance δ [rad]."""
@@ -427,7 +420,7 @@ class _StateSpaceProblem:
     def measured_limit_rows(self, limits: Limits, j: int) -> tuple[sp.csr_matrix, NDArray, NDArray]:
         """Velocity, acceleration and jerk of the samples as the metrics measure them.
 
-        The operators are :func:`trajbench.types.finite_differences` applied to the identity,
+        The operators are :func:`trajbench.derivatives.finite_differences` applied to the identity,
         so they are the project's derivative rule by construction.
         """
         n, size = self.grid.n, self.layout.size

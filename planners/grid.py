@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajbench.curves import uniform_grid
-from trajbench.types import interval_jerk
+from trajbench.derivatives import interval_jerk
 
 
 def sample_count(duration: float, dt: float) -> int:
@@ -47,7 +47,7 @@ def keypoint_grid_times(keypoint_times: NDArray, duration: float, dt: float) -> 
 
 EDGE_JERK_WINDOW = 5
 """Samples the jerk of the first two sample intervals is computed from
-(``trajbench.types.interval_jerk``: samples 0..4; likewise at the end)."""
+(``trajbench.derivatives.interval_jerk``: samples 0..4; likewise at the end)."""
 
 
 @functools.cache

@@ -118,8 +118,8 @@ def jerk_cost(trajectory: Trajectory) -> NDArray[np.float64]:
 
     ``J_j = integral_0^T qddd_j(t)^2 dt`` (the minimum-jerk cost; 720 D^2 / T^5 for the
     rest-to-rest minimum-jerk quintic of displacement D over T), with the jerk of
-    :func:`trajbench.types.finite_differences` (one value a sample interval), so the integral is
-    the sum of the squared interval jerks times dt.
+    :func:`trajbench.derivatives.finite_differences` (one value a sample interval), so the
+    integral is the sum of the squared interval jerks times dt.
 
     Args:
         trajectory: the trajectory (angles [rad], shape (N, 4), uniform dt [s]).

@@ -12,7 +12,7 @@ Formats (one file a run, named ``TRIAL__PLANNER__sSEED.EXT``, plus ``index.csv``
   affected arm (``arm_add_r``, ``arm_flex_r``, ``elbow_flex_r``, ``pro_sup_r``, or ``_l``), as
   :func:`trajbench.data.mot.load_mot` reads them, and ``_speed`` and ``_accel`` columns.
 
-Derivatives are :func:`trajbench.types.finite_differences` of the stored plan, the one rule of
+Derivatives are :func:`trajbench.derivatives.finite_differences` of the stored plan, the one rule of
 every metric.
 """
 
@@ -29,9 +29,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajbench.data.mot import DEFAULT_COORDINATES
+from trajbench.derivatives import finite_differences
 from trajbench.errors import InputError
 from trajbench.store import ResultsStore
-from trajbench.types import JOINT_NAMES, finite_differences
+from trajbench.types import JOINT_NAMES
 
 TRAJECTORY_FORMATS: tuple[str, ...] = ("csv", "json", "mot")
 """Formats of ``trajbench export --trajectories``."""

@@ -22,8 +22,9 @@ from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
 from trajbench.curves import reference_spline, rest_quintic_spline
+from trajbench.derivatives import stencil_weights
 from trajbench.planners.ppo.config import EnvConfig
-from trajbench.types import N_JOINTS, Keypoints, Limits, stencil_weights
+from trajbench.types import N_JOINTS, Keypoints, Limits
 
 GHOSTS = 3
 """Rest samples added beyond each end of the training grid (enough for a jerk stencil)."""
@@ -52,8 +53,8 @@ VELOCITY_OBS_BOUND = 1.0
 def fd_weights(nodes: NDArray, x0: float | NDArray, order: int) -> NDArray:
     """Finite-difference weights of the ``order``-th derivative at ``x0`` over ``nodes`` [s].
 
-    :func:`trajbench.types.stencil_weights` on the nodes' offsets from ``x0`` in units of their
-    largest distance (so it works on the non-uniform grid of unequal keypoint intervals).
+    :func:`trajbench.derivatives.stencil_weights` on the nodes' offsets from ``x0`` in units of
+    their largest distance (so it works on the non-uniform grid of unequal keypoint intervals).
 
     Args:
         nodes: abscissae [s], shape (n,), distinct, n > order; or a stack (..., n) of stencils.

@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from trajbench.errors import InputError
+from trajbench.experiment import ExperimentConfig
 from trajbench.metrics.catalogue import MetricRow
+from trajbench.robot import load_profile
 from trajbench.store import EXPORT_COLUMNS, SCHEMA_VERSION, ResultsStore, export_rows
 from trajbench.tasks import RunRecord
 
@@ -112,6 +114,7 @@ def _version_1_file(path: Path) -> None:
         store.add_run(eid, _record(), "t")
     conn = sqlite3.connect(path)
     with conn:
+        conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
         conn.execute("ALTER TABLE run DROP COLUMN keypoint_tolerance")
         conn.execute("ALTER TABLE run DROP COLUMN passage_times_json")
         info = '{"keypoint_tolerance": 0.001, "passage_times": [0.0, 2.0]}'
@@ -129,6 +132,22 @@ def test_version_1_file_is_migrated(tmp_path: Path) -> None:
         assert version.fetchone() == (str(SCHEMA_VERSION),)
     assert run["keypoint_tolerance"] == 0.001
     assert run["passage_times_json"] == "[0.0,2.0]"
+
+
+def test_version_2_file_is_migrated_and_its_limits_resolved_again(tmp_path: Path) -> None:
+    path = tmp_path / "v2.sqlite"
+    with ResultsStore(path) as store:
+        eid = store.create_experiment(name="t", created_utc="2026-01-01T00:00:00+00:00",
+                                      config=ExperimentConfig().to_dict(), versions={},
+                                      git_commit=None, host="h")  # fmt: skip
+    conn = sqlite3.connect(path)
+    with conn:
+        conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
+        conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    conn.close()
+    with ResultsStore(path, must_exist=True) as store:
+        assert store.experiment(eid)["limits"] is None
+        assert store.limits(eid).to_dict() == load_profile().limits.to_dict()
 
 
 def test_newer_schema_is_refused_untouched(tmp_path: Path) -> None:

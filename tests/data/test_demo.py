@@ -21,8 +21,8 @@ from trajbench.data.demo import (
     superpose,
     write_demo,
 )
+from trajbench.derivatives import finite_differences
 from trajbench.robot import load_profile
-from trajbench.types import finite_differences
 
 MAX_DEMO_BYTES = 1_500_000
 

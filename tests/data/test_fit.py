@@ -10,9 +10,10 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from trajbench.data.fit import ClampRecord, fit_to_limits
 from trajbench.data.mirror import to_lab_frame
+from trajbench.derivatives import finite_differences
 from trajbench.errors import InputError
 from trajbench.robot import PatientProfile, load_profile
-from trajbench.types import JointSeries, finite_differences
+from trajbench.types import JointSeries
 
 LIMITS = load_profile().limits
 DT = 0.01

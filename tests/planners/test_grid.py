@@ -10,6 +10,7 @@ from numpy.testing import assert_allclose
 
 from tests.helpers import drinking_like_keypoints
 from trajbench.checks import keypoint_errors
+from trajbench.derivatives import finite_differences, interval_jerk
 from trajbench.planners.feasibility import (
     fixed_duration_speed_reason,
     fixed_timing_speed_reason,
@@ -23,7 +24,7 @@ from trajbench.planners.grid import (
     plan_sample_times,
 )
 from trajbench.robot import load_profile
-from trajbench.types import Keypoints, Trajectory, finite_differences, interval_jerk
+from trajbench.types import Keypoints, Trajectory
 
 GAIN_RTOL = 1e-3
 """Quadrature error of the worst-case construction of the edge gain."""

@@ -1,8 +1,9 @@
 """Motions across trials on normalised time: each trial's curve resampled to s = t / T in [0, 1],
 then the mean and SD over trials at each s (the bands of the report's figures).
 
-Derivatives come from :func:`trajbench.types.finite_differences`, the one rule of every planner's
-trajectory, before resampling; resampling is linear interpolation onto :data:`N_POINTS` points.
+Derivatives come from :func:`trajbench.derivatives.finite_differences`, the one rule of every
+planner's trajectory, before resampling; resampling is linear interpolation onto
+:data:`N_POINTS` points.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from trajbench.derivatives import finite_differences
 from trajbench.errors import InputError
-from trajbench.types import MIN_SAMPLES, N_JOINTS, finite_differences
+from trajbench.types import MIN_SAMPLES, N_JOINTS
 
 N_POINTS = 201
 """Points of the normalised time grid s = 0, 1/200, ..., 1."""
