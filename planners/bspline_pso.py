@@ -146,7 +146,8 @@ class _TimingProblem(Problem):
 
 MAX_EVALUATIONS = 200_000
 """Most objective evaluations (``pop_size * n_generations``) of one plan: each evaluates a spline
-and its limits, about 1 ms here, so the bound keeps one plan within a few minutes."""
+and its limits, 1.5 ms measured on a drinking trial (the default 1440 take about 2 s), so the
+bound keeps one plan within about 5 minutes."""
 
 
 @dataclass(frozen=True)

@@ -15,11 +15,14 @@ DT_MAX_S = 0.05
 """Longest output sample period [s]: at 20 keypoints over the shortest UE-ADL trials (about
 3 s, 0.16 s between keypoints) a plan still has 3 samples a segment."""
 
-MAX_PLAN_SAMPLES = 100_000
-"""Most samples of one planned trajectory: 100 s at the 1 kHz of :data:`DT_MIN_S`. The
-minimum-jerk problem (the ``casadi-minjerk`` planner and the eq. 14 optimum of every run) holds
-about 20 variables and 4 KiB of solver memory a sample; 100 000 samples are about 0.4 GiB, what
-one of two workers may take on a 2-core, 24 GiB machine with room to spare."""
+MAX_PLAN_SAMPLES = 20_000
+"""Most samples of one planned trajectory: 20 s at the 1 kHz of :data:`DT_MIN_S`, 200 s at
+100 Hz. The heaviest step a plan can reach is the whole-grid minimum-jerk problem (the
+``casadi-minjerk`` planner's ``method="full"``, and the eq. 14 optimum when its reduced
+solution breaks a limit); on a 6 s trial it took 2.5 s and 45 MiB at 600 samples, 30 s and
+430 MiB at 3000, 102 s and 1.3 GiB at 6000 (IPOPT's factorisation grows faster than the grid).
+At 20 000 samples that is some minutes and a few GiB a worker: what two workers can finish on a
+2-core, 24 GiB machine."""
 
 MAX_KEYPOINTS = 200
 """Most keypoints K of a trial: 10 times the paper's 20. The keypoint reward of the PPO method
