@@ -7,6 +7,8 @@ prove that a plan exists.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -21,9 +23,9 @@ TIME_SCALE_BOUNDS = (1.0, 100.0)
 """Valid stretches s (1: the human's timing; 100 turns a 6 s motion into 10 minutes)."""
 
 
-def time_scale_setting() -> float:
+def time_scale_setting() -> Any:
     """The ``max_time_scale`` field of a retiming planner's settings (a new field each call)."""
-    return setting(  # type: ignore[no-any-return]
+    return setting(
         MAX_TIME_SCALE, bounds=TIME_SCALE_BOUNDS, doc="largest slow-down of the human's duration"
     )
 

@@ -197,7 +197,7 @@ def build_tasks(
         InputError: a bad planner or setting, or a plan beyond the size bound.
     """
     planners = resolve_planners(config) if planners is None else planners
-    tasks = []
+    tasks: list[Task] = []
     for run in planners:
         for trial in trials:
             check_samples(trial, run.settings.dt)

@@ -164,12 +164,12 @@ def convert(value: Any, kind: Any, info: SettingInfo, where: str) -> Any:
             return dict(value)
         if not isinstance(value, Mapping):
             raise _fail(where, "must be a table of names and numbers", value)
-        valid = list(info.keys()) if info.keys else None
+        allowed = list(info.keys()) if info.keys else None
         out = {}
         for key, item in value.items():
-            if valid is not None and key not in valid:
-                names = ", ".join(valid)
-                hint = near(key, valid)
+            if allowed is not None and key not in allowed:
+                names = ", ".join(allowed)
+                hint = near(key, allowed)
                 raise _fail(f"{where}.{key}", f"is not a setting (valid: {names})", item, hint)
             out[str(key)] = convert(item, args[1], SettingInfo(), f"{where}.{key}")
         return out

@@ -89,7 +89,7 @@ def table_value(table: int, metric: str) -> np.ndarray:
 def table_change_pct(metric: str) -> np.ndarray:
     """Per joint, Table 2's change against Table 3, ``100 (T2 - T3) / T3`` [%], shape (4,)."""
     ppo, quintic = table_value(2, metric), table_value(3, metric)
-    return 100.0 * (ppo - quintic) / quintic
+    return np.asarray(100.0 * (ppo - quintic) / quintic, dtype=float)
 
 
 def table_mean_change_pct(metric: str) -> float:

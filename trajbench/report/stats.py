@@ -67,7 +67,7 @@ def percent_change(values: ArrayLike, base: ArrayLike) -> NDArray[np.float64]:
             f"paired values need the same shape, got {x.shape} and {b.shape}", field="values"
         )
     with np.errstate(divide="ignore", invalid="ignore"):
-        out = 100.0 * (x - b) / b
+        out = np.asarray(100.0 * (x - b) / b, dtype=np.float64)
     out[~np.isfinite(out)] = np.nan
     return out
 
