@@ -488,6 +488,19 @@ def list_planners(settings_of: str | None) -> None:
         click.echo(f"{spec.name:<22} {spec.id:<25} {spec.description}{extra}")
 
 
+@list_.command(name="datasets")
+@handle_errors
+def list_datasets() -> None:
+    """List the dataset kinds a --dataset spec may name (PREFIX:ARG), besides demo and paths."""
+    from trajbench.data.datasets import DEMO_SPEC, TABLE_OPTIONS, dataset_kinds
+
+    click.echo(f"{DEMO_SPEC:<22} the bundled synthetic drinking trials (3 subjects x 5 trials)")
+    for kind in dataset_kinds():
+        click.echo(f"{kind.prefix + ':ARG':<22} {kind.description}")
+    click.echo(f"{'PATH[,KEY=VALUE]':<22} a UE-ADL file or folder, a .csv/.xlsx table or a .mot "
+               f"file; table options: {', '.join(TABLE_OPTIONS)}")  # fmt: skip
+
+
 def _settings_table(spec: Any) -> str:
     """Every setting of a planner as a text table (fields the id fixes marked)."""
     import textwrap

@@ -12,14 +12,14 @@ planners through the ``trajbench.planners`` entry-point group (``NAME-vN = "pkg.
 from __future__ import annotations
 
 import difflib
-import importlib
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
 from typing import TYPE_CHECKING, Any
 
-from trajbench.errors import InputError, MissingDependencyError, UnknownPlannerError
+from trajbench.entry_points import load_entry_point
+from trajbench.errors import InputError, UnknownPlannerError
 
 if TYPE_CHECKING:
     from trajbench.planners.base import Planner, PlannerSettings
@@ -67,18 +67,9 @@ class PlannerSpec:
         Raises:
             MissingDependencyError: an optional dependency is missing (names the extra).
         """
-        module_name, _, attr = self.entry_point.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            if exc.name and not exc.name.startswith("trajbench"):
-                hint = f'pip install "trajbench[{self.extra}]"' if self.extra else "install it"
-                raise MissingDependencyError(
-                    f"planner {self.id!r} needs the package {exc.name!r}, which is not installed: "
-                    f"{hint}"
-                ) from exc
-            raise
-        planner_class: type[Planner] = getattr(module, attr)
+        planner_class: type[Planner] = load_entry_point(
+            self.entry_point, what=f"planner {self.id!r}", extra=self.extra
+        )
         return planner_class
 
     def settings_type(self) -> type[PlannerSettings]:
@@ -89,8 +80,9 @@ class PlannerSpec:
         """
         if self.settings is None:
             return self.load().Settings
-        module_name, _, attr = self.settings.partition(":")
-        kind: type[PlannerSettings] = getattr(importlib.import_module(module_name), attr)
+        kind: type[PlannerSettings] = load_entry_point(
+            self.settings, what=f"the settings of planner {self.id!r}", extra=self.extra
+        )
         return kind
 
     def make(self, **kwargs: Any) -> Planner:

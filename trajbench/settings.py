@@ -192,6 +192,7 @@ class Settings:
     """
 
     owner: ClassVar[str] = "settings"
+    noun: ClassVar[str] = "setting"  # what a field is called in messages ("option" for a table)
 
     def __post_init__(self) -> None:
         hints = typing.get_type_hints(type(self))
@@ -232,7 +233,8 @@ class Settings:
             if key not in names:
                 label = owner or cls.owner
                 raise InputError(
-                    f"{label} has no setting {key!r} (valid: {', '.join(names)}){near(key, names)}",
+                    f"{label} has no {cls.noun} {key!r} (valid: {', '.join(names)})"
+                    f"{near(key, names)}",
                     field=f"{label}.{key}",
                     value=values[key],
                 )

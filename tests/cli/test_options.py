@@ -142,8 +142,9 @@ def test_units_bad_input(tmp_path: Path, command: str) -> None:
     ("options", "message"),
     [
         (",unit=deg", "did you mean 'units'"),
-        (",units=grad", "units must be one of"),
-        (",units=deg,keypoints=1", "keypoints must be an integer >= 2 or 'all'"),
+        (",units=grad", "dataset.units: must be one of deg, rad, got 'grad'"),
+        (",units=deg,keypoints=1", "keypoints must be an integer in [2, 200] or 'all'"),
+        (",units=deg,keypoints=201", "keypoints must be an integer in [2, 200] or 'all'"),
         (",units=deg,units=rad", "option given twice"),
         (",deg", "expected KEY=VALUE"),
         ("", "no angle unit"),

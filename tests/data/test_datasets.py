@@ -65,6 +65,16 @@ def test_registered_prefix_is_an_extension_point(monkeypatch: pytest.MonkeyPatch
     assert calls == [("xyz", "R")]
 
 
+def test_a_misspelt_prefix_gets_the_nearest() -> None:
+    with pytest.raises(InputError, match="did you mean 'ue-adl'"):
+        load_dataset("ue-adll:somewhere")
+
+
+def test_dataset_kinds_are_listed_like_planners() -> None:
+    prefixes = [k.prefix for k in datasets.dataset_kinds()]
+    assert prefixes[:2] == ["ue-adl", "markers"]
+
+
 def test_prefix_entry_point_whose_module_is_missing(monkeypatch: pytest.MonkeyPatch) -> None:
     """How ``markers:...`` behaves until trajbench.data.markers (issue 9) exists."""
     monkeypatch.setattr(datasets, "_PREFIXES", dict(datasets._PREFIXES))

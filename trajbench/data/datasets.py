@@ -20,15 +20,17 @@ fit to the range of motion and the patient's speed, extract the keypoints.
 
 from __future__ import annotations
 
-import difflib
-import importlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from importlib import resources
+from importlib import metadata, resources
 from pathlib import Path
+from typing import ClassVar
 
+from trajbench.bounds import MAX_KEYPOINTS
+from trajbench.entry_points import load_entry_point
 from trajbench.errors import InputError
 from trajbench.robot import RobotProfile
+from trajbench.settings import Settings, near, setting
 from trajbench.types import JointSeries, Keypoints, Limits
 
 from .fit import FitReport, fit_to_limits
@@ -41,15 +43,76 @@ from .ue_adl import FILE_PATTERN, check_side, find_ue_adl_files, load_ue_adl, no
 DatasetLoader = Callable[..., list[JointSeries]]
 """``loader(arg, *, subjects, side, profile) -> list[JointSeries]`` for a ``PREFIX:arg`` spec."""
 
-_PREFIXES: dict[str, str | DatasetLoader] = {
-    "markers": "trajbench.data.markers:load_markers_dataset",
+ENTRY_POINT_GROUP = "trajbench.datasets"
+"""Entry-point group in which other packages register dataset kinds (``PREFIX = "mod:fn"``)."""
+
+
+@dataclass(frozen=True)
+class DatasetKind:
+    """A registered ``PREFIX:ARG`` dataset spec, as a planner is a registered id.
+
+    Attributes:
+        prefix: the spec's prefix (``ue-adl``, ``markers``).
+        loader: ``loader(arg, *, subjects, side, profile)``, or its ``"module:function"``
+            entry point, imported on first use.
+        description: one line for ``trajbench list datasets``.
+    """
+
+    prefix: str
+    loader: str | DatasetLoader
+    description: str = ""
+
+    def load(self) -> DatasetLoader:
+        """The loader function.
+
+        Raises:
+            InputError: its module is not available.
+            MissingDependencyError: a dependency outside trajbench is not installed.
+        """
+        if callable(self.loader):
+            return self.loader
+        found: DatasetLoader = load_entry_point(
+            self.loader, what=f"dataset prefix {self.prefix!r}", extra="markers"
+        )
+        return found
+
+
+def _load_ue_adl_spec(
+    arg: str, *, subjects: object, side: str | None, profile: RobotProfile | None
+) -> list[JointSeries]:
+    """``ue-adl:DIR``: a UE-ADL folder of subject folders, a subject folder or an angle file."""
+    if not Path(arg).exists():
+        raise InputError("no such UE-ADL file or folder", source=arg, field="dataset")
+    return load_ue_adl(arg, profile=profile)
+
+
+_PREFIXES: dict[str, DatasetKind] = {
+    "ue-adl": DatasetKind("ue-adl", _load_ue_adl_spec, "a UE-ADL folder, subject folder or file"),
+    "markers": DatasetKind(
+        "markers",
+        "trajbench.data.markers:load_markers_dataset",
+        "raw marker trajectories (C3D, TRC, Vicon CSV) with their static trial",
+    ),
 }
-"""Registered spec prefixes: a loader, or a ``"module:function"`` entry point imported on use."""
+"""Registered spec prefixes (:func:`register_prefix`, the ``trajbench.datasets`` entry points)."""
+_ENTRY_POINTS_LOADED = False
+
+
+def dataset_kinds() -> list[DatasetKind]:
+    """Every registered dataset kind, built-in first."""
+    global _ENTRY_POINTS_LOADED
+    if not _ENTRY_POINTS_LOADED:
+        _ENTRY_POINTS_LOADED = True
+        for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+            if ep.name not in _PREFIXES:
+                register_prefix(ep.name, ep.value, description=f"third-party ({ep.value})")
+    return list(_PREFIXES.values())
+
 
 DEMO_SPEC = "demo"
 
 TABLE_OPTIONS: tuple[str, ...] = ("units", "sheet", "keypoints")
-"""Options of a table spec ``PATH,KEY=VALUE,...``."""
+"""Options of a table spec ``PATH,KEY=VALUE,...`` (the fields of :class:`TableOptions`)."""
 
 ALL_ROWS = "all"
 """``keypoints=all``: every row of the table is a keypoint."""
@@ -70,6 +133,39 @@ class TableSpec:
     units: str | None = None
     sheet: str | int | None = None
     keypoints: int | str | None = None
+
+
+ANGLE_OPTION_UNITS: tuple[str, ...] = ("deg", "rad")
+"""Values of a table spec's ``units`` option."""
+
+
+@dataclass(frozen=True)
+class TableOptions(Settings):
+    """The options of a table spec ``PATH,KEY=VALUE,...`` (:data:`TABLE_OPTIONS`).
+
+    Attributes:
+        units: ``deg`` or ``rad`` for joint columns whose names state no unit.
+        sheet: the workbook sheet (name, or 0-based index as digits).
+        keypoints: the number K of keypoints, or ``all`` (every row).
+    """
+
+    owner: ClassVar[str] = "dataset"
+    noun: ClassVar[str] = "table option"
+    units: str | None = setting(None, choices=ANGLE_OPTION_UNITS, doc="unit of the joint columns")
+    sheet: str | None = setting(None, doc="workbook sheet: name or 0-based index")
+    keypoints: str | None = setting(None, doc=f"number of keypoints, or {ALL_ROWS!r}")
+
+    def check(self) -> None:
+        """``keypoints`` is ``all`` or an integer in [MIN_K, MAX_KEYPOINTS]."""
+        k = self.keypoints
+        if k is None or k == ALL_ROWS:
+            return
+        if not k.isdigit() or not MIN_K <= int(k) <= MAX_KEYPOINTS:
+            raise InputError(
+                f"keypoints must be an integer in [{MIN_K}, {MAX_KEYPOINTS}] or {ALL_ROWS!r}",
+                field=self.where("keypoints"),
+                value=k,
+            )
 
 
 def parse_table_spec(spec: str) -> TableSpec | None:
@@ -95,58 +191,21 @@ def parse_table_spec(spec: str) -> TableSpec | None:
                 field="dataset",
                 value=item,
             )
-        if key not in TABLE_OPTIONS:
-            near = difflib.get_close_matches(key, TABLE_OPTIONS, n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise InputError(
-                f"unknown table option {key!r}{hint} (options: {', '.join(TABLE_OPTIONS)})",
-                source=path_text,
-                field=key,
-                value=value,
-            )
         if key in values:
             raise InputError("option given twice", source=path_text, field=key, value=value)
         values[key] = value
+    try:
+        options = TableOptions.from_dict(values)
+    except InputError as exc:
+        raise InputError(exc.detail, source=path_text, field=exc.field, value=exc.value) from None
+    sheet = options.sheet
+    k = options.keypoints
     return TableSpec(
         path,
-        units=_table_units(values.get("units"), path_text),
-        sheet=_table_sheet(values.get("sheet")),
-        keypoints=_table_keypoints(values.get("keypoints"), path_text),
+        units=options.units,
+        sheet=int(sheet) if sheet is not None and sheet.isdigit() else sheet,
+        keypoints=int(k) if k is not None and k.isdigit() else k,
     )
-
-
-def _table_units(value: str | None, source: str) -> str | None:
-    if value is None:
-        return None
-    if value not in ANGLE_OPTION_UNITS:
-        raise InputError(
-            f"units must be one of {list(ANGLE_OPTION_UNITS)}", source=source, field="units",
-            value=value,
-        )  # fmt: skip
-    return value
-
-
-def _table_sheet(value: str | None) -> str | int | None:
-    if value is None:
-        return None
-    return int(value) if value.isdigit() else value
-
-
-def _table_keypoints(value: str | None, source: str) -> int | str | None:
-    if value is None or value == ALL_ROWS:
-        return value
-    if not value.isdigit() or int(value) < MIN_K:
-        raise InputError(
-            f"keypoints must be an integer >= {MIN_K} or {ALL_ROWS!r}",
-            source=source,
-            field="keypoints",
-            value=value,
-        )
-    return int(value)
-
-
-ANGLE_OPTION_UNITS: tuple[str, ...] = ("deg", "rad")
-"""Values of a table spec's ``units`` option."""
 
 
 def dataset_keypoints(spec: str, default: int, n_samples: int) -> int:
@@ -176,39 +235,24 @@ def dataset_keypoints(spec: str, default: int, n_samples: int) -> int:
 
 def _is_table_spec(spec: str) -> bool:
     prefix, sep, _arg = spec.partition(":")
-    return (
-        "," in spec
-        and spec != DEMO_SPEC
-        and not (sep and (prefix in _PREFIXES or prefix == "ue-adl"))
-    )
+    return "," in spec and spec != DEMO_SPEC and not (sep and prefix in _PREFIXES)
 
 
-def register_prefix(prefix: str, loader: str | DatasetLoader) -> None:
-    """Register a ``PREFIX:ARG`` dataset spec.
+def register_prefix(prefix: str, loader: str | DatasetLoader, *, description: str = "") -> None:
+    """Register a ``PREFIX:ARG`` dataset spec (re-registering a prefix replaces it).
 
     Args:
         prefix: the spec prefix, e.g. ``"markers"``.
         loader: ``loader(arg, *, subjects, side, profile) -> list[JointSeries]``, or its
             ``"module:function"`` entry point, imported when first used.
+        description: one line for ``trajbench list datasets``.
     """
-    _PREFIXES[prefix] = loader
+    _PREFIXES[prefix] = DatasetKind(prefix, loader, description)
 
 
-def _resolve_prefix(prefix: str, spec: str) -> DatasetLoader:
-    target = _PREFIXES[prefix]
-    if callable(target):
-        return target
-    module_name, _, attr = target.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        raise InputError(
-            f"dataset prefix {prefix!r} needs the module {module_name!r}, which is not "
-            f"available ({exc.name} not found)",
-            source=spec,
-            field="dataset",
-        ) from None
-    return getattr(module, attr)
+def _looks_like_prefix(word: str) -> bool:
+    """A word that could be a spec prefix (letters, digits, ``-``, ``_``), not a path."""
+    return bool(word) and all(c.isalnum() or c in "-_" for c in word)
 
 
 def demo_path() -> Path:
@@ -309,23 +353,26 @@ def load_dataset(
     side = check_side(side, source=spec)
     wanted = normalise_subjects(subjects)
     prefix, sep, arg = spec.partition(":")
+    kinds = {k.prefix: k for k in dataset_kinds()}
     if spec == DEMO_SPEC:
         found = load_ue_adl(demo_path(), profile=profile)
-    elif sep and prefix == "ue-adl":
-        if not Path(arg).exists():
-            raise InputError("no such UE-ADL file or folder", source=arg, field="dataset")
-        found = load_ue_adl(arg, profile=profile)
-    elif sep and prefix in _PREFIXES:
-        found = _resolve_prefix(prefix, spec)(arg, subjects=subjects, side=side, profile=profile)
+    elif sep and prefix in kinds:
+        try:
+            loader = kinds[prefix].load()
+        except InputError as exc:
+            raise InputError(exc.detail, source=spec, field="dataset") from None
+        found = loader(arg, subjects=subjects, side=side, profile=profile)
     elif _is_table_spec(spec) and (table := parse_table_spec(spec)) is not None:
         found = _load_tables(table, side, profile)
     elif Path(spec).exists():
         found = _load_path(Path(spec), side, profile)
     else:
-        known = [DEMO_SPEC, "ue-adl:DIR", *(f"{p}:..." for p in _PREFIXES)]
+        known = [DEMO_SPEC, *(f"{p}:..." for p in kinds)]
+        hint = near(prefix, kinds) if sep and _looks_like_prefix(prefix) else ""
         raise InputError(
             f"unknown dataset {spec!r}: not a known spec and no such file or folder; valid are "
-            f"{known} or a path to a UE-ADL folder or file, a .csv/.xlsx table or a .mot file",
+            f"{known} or a path to a UE-ADL folder or file, a .csv/.xlsx table or a .mot file"
+            f"{hint}",
             source=spec,
             field="dataset",
             value=spec,
