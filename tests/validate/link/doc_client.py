@@ -3,7 +3,8 @@
 Nothing here comes from ``trajbench.validate.link``: the layouts below are the document's tables
 (§2) typed in by hand (``tests/test_link_conformance.py`` checks them against the tables, cell
 by cell), the constants are the document's lists, and the rules are its sections: the HELLO
-retried every 100 ms with a fresh nonce until an ACK echoes one of them (§4.1), every packet's
+retried every 100 ms with the same nonce until an ACK echoes it, and started over with a fresh one
+after STOPPING (§4.1), every packet's
 tag checked before anything is read (§3), a state taken only if its seq exceeds every one before
 (§4.4). The conformance tests drive the server with it, so that the server and the document
 cannot part ways unnoticed.
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 # ------------------------------------------------------------------ §2, typed from the tables
 
-VERSION = 2
+VERSION = 3
 MAGIC = b"TBLK"
 JOINTS = 4
 TAG = 16
@@ -61,7 +62,7 @@ LAYOUTS: dict[str, list[tuple[int, int, str, str]]] = {
         (232, 8, "float64", "q_atol"),
         (240, 8, "float64", "v_rtol"),
         (248, 28, "uint32[7]", "counters"),
-        (276, 4, "uint32", "reserved2"),
+        (276, 4, "uint32", "lead_ns"),
         (280, 16, "bytes", "tag"),
     ],
     "SETPOINT": [
@@ -127,10 +128,10 @@ FLAGS = {"ACTIVE": 0, "HOLDING": 1, "STOPPING": 2, "WATCHDOG": 3, "STOPPED": 4, 
 """STATE flag bits, from the flags table (16-19: SATURATED J1..J4)."""
 
 REFUSALS = {"NONE": 0, "NOT_FINITE": 1, "RANGE": 2, "VELOCITY": 3, "SEGMENT_SPEED": 4,
-            "LATCHED": 5}  # fmt: skip
+            "LATCHED": 5, "EARLY": 6}  # fmt: skip
 """Refusal codes."""
 
-STATUS = {"OK": 0, "BAD_VERSION": 1, "BAD_RATE": 2, "BAD_JOINTS": 3, "BUSY": 4}
+STATUS = {"OK": 0, "BAD_VERSION": 1, "BAD_RATE": 2, "BAD_JOINTS": 3, "BUSY": 4, "STOPPING": 5}
 """ACK status codes."""
 
 COUNTERS = ("applied", "malformed", "bad_auth", "replayed", "late", "refused", "watchdog")
@@ -138,7 +139,7 @@ COUNTERS = ("applied", "malformed", "bad_auth", "replayed", "late", "refused", "
 
 NO_JOINT = 255
 RATE_RTOL = 1e-6  # §1
-MAX_EARLY_S = 1.0  # §5
+MAX_AHEAD_S = 0.1  # §5: lead_ns = buffer + P + this
 HELLO_RETRY_S = 0.1  # §4.1
 
 
@@ -223,6 +224,8 @@ class DocClient:
         self.last_state_seq = 0
         self.states: list[Received] = []
         self.sent_t_ns: dict[int, int] = {}
+        self.hello_sent_ns = 0
+        self.acks: list[bytes] = []
 
     def close(self) -> None:
         """Close the socket."""
@@ -239,22 +242,36 @@ class DocClient:
         self.sock.send(data)
 
     def hello_bytes(self, nonce: int, rate_hz: float, *, version: int = VERSION,
-                    joints: int = JOINTS) -> bytes:  # fmt: skip
-        """A HELLO (64 bytes)."""
-        body = header(HELLO, 0, 0, version=version, joints=joints)
+                    joints: int = JOINTS, session: int = 0, seq: int = 0) -> bytes:  # fmt: skip
+        """A HELLO (64 bytes; session and seq 0 unless asked otherwise)."""
+        body = header(HELLO, session, seq, version=version, joints=joints)
         return sealed(self.key, body + struct.pack(struct_format(LAYOUTS["HELLO"][:-1]), nonce,
                                                    rate_hz))  # fmt: skip
 
-    def hello(self, rate_hz: float, *, timeout_s: float = 2.0, **kw: int) -> dict:
-        """§4.1: HELLO with a fresh nonce every 100 ms until an ACK echoes one of them. Returns
-        the ACK's fields (with ``"head"``), or, for an ACK of another version, what every
-        version shares; opens the session when the status is OK."""
-        nonces: set[int] = set()
+    def hello(self, rate_hz: float, *, timeout_s: float = 2.0, wait_stopping: bool = True,
+              **kw: int) -> dict:  # fmt: skip
+        """§4.1: HELLO with a fresh nonce, the same HELLO again every 100 ms until an ACK echoes
+        its nonce; after a STOPPING answer, 100 ms later a fresh nonce (unless
+        ``wait_stopping`` is False). Returns the ACK's fields (with ``"head"``), or, for an ACK of
+        another version, what every version shares; opens the session when the status is OK.
+        ``hello_sent_ns`` is when the answered nonce was first sent."""
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             nonce = secrets.randbits(64) or 1
-            nonces.add(nonce)
-            self.send(self.hello_bytes(nonce, rate_hz, **kw))
+            data = self.hello_bytes(nonce, rate_hz, **kw)
+            self.hello_sent_ns = time.monotonic_ns()
+            ack = self._ack_of(data, nonce, end)
+            if ack is None:
+                break
+            if ack.get("status") != STATUS["STOPPING"] or not wait_stopping:
+                return ack
+            time.sleep(max(0.0, min(HELLO_RETRY_S, end - time.monotonic())))
+        raise TimeoutError("no ACK")
+
+    def _ack_of(self, hello: bytes, nonce: int, end: float) -> dict | None:
+        """Send ``hello`` every 100 ms until an ACK echoing ``nonce`` comes (None: ``end``)."""
+        while time.monotonic() < end:
+            self.send(hello)
             retry = min(end, time.monotonic() + HELLO_RETRY_S)
             while (left := retry - time.monotonic()) > 0:
                 ready, _, _ = select.select([self.sock], [], [], left)
@@ -264,15 +281,16 @@ class DocClient:
                 parsed = parse(self.key, data)
                 if parsed is not None and parsed[0]["type"] == ACK:
                     head, ack = parsed
-                    if ack["nonce"] in nonces:
+                    if ack["nonce"] == nonce:
+                        self.acks.append(data)
                         ack["head"], ack["size"] = head, len(data)
                         if ack["status"] == STATUS["OK"]:
                             self.session, self.seq, self.last_state_seq = head["session"], 0, 1
                         return ack
                 foreign = foreign_ack(self.key, data)
-                if foreign is not None and foreign["nonce"] in nonces:
+                if foreign is not None and foreign["nonce"] == nonce:
                     return foreign
-        raise TimeoutError("no ACK")
+        return None
 
     def setpoint_bytes(self, seq: int, q, qd) -> bytes:
         """A SETPOINT of the session numbered ``seq`` (112 bytes)."""
@@ -325,11 +343,16 @@ class DocClient:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             for r in self.states:
-                if r.has("REPLY") and r.body["ack_seq"] == seq:
+                if (
+                    r.has("REPLY")
+                    and r.body["ack_seq"] == seq
+                    and r.head["session"] == self.session
+                ):
                     return r
             self.receive(min(0.05, max(0.0, end - time.monotonic())))
         raise TimeoutError(f"no REPLY to {seq}")
 
     def replies(self, seq: int) -> list[Received]:
-        """Every REPLY received so far that answers ``seq``."""
-        return [r for r in self.states if r.has("REPLY") and r.body["ack_seq"] == seq]
+        """Every REPLY of this session received so far that answers ``seq``."""
+        return [r for r in self.states if r.has("REPLY") and r.body["ack_seq"] == seq
+                and r.head["session"] == self.session]  # fmt: skip

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import math
 import re
+import secrets
 import struct
 import time
 from collections.abc import Iterator
@@ -29,7 +30,7 @@ from tests.validate.link.doc_client import (
     HELLO,
     JOINTS,
     LAYOUTS,
-    MAX_EARLY_S,
+    MAX_AHEAD_S,
     NO_JOINT,
     RATE_RTOL,
     REFUSALS,
@@ -42,7 +43,9 @@ from tests.validate.link.doc_client import (
     DocClient,
     Received,
     flag,
+    parse,
 )
+from trajbench.validate.link.proxy import FaultProxy, Faults
 
 DOC = REPO / "docs" / "link.md"
 
@@ -128,7 +131,7 @@ def test_the_constants_are_the_documents() -> None:
         (str(STATE), "STATE"), (str(STOP), "STOP"),
     ]  # fmt: skip
     assert f"version = {VERSION}" in text and "1e-6 × the server's" in text
-    assert f"more than {MAX_EARLY_S:g} s before" in text
+    assert f"buffer + P + {MAX_AHEAD_S * 1e3:g} ms" in text
 
 
 def _documented_limits() -> dict[str, np.ndarray]:
@@ -345,23 +348,21 @@ def test_a_refusal_is_the_answer_to_its_setpoint_in_real_time() -> None:
 
 
 def test_a_stray_number_does_not_lock_the_client_out() -> None:
-    """§4.4: one setpoint numbered 150 ahead (more than 1 s: late) and one 40 ahead (taken for
-    its own tick); the client's correctly timed setpoints are all taken, but the one whose
-    number the stray took."""
+    """§4.4: one setpoint numbered 5 ahead, inside the lead (§5: taken for its own tick); the
+    client's correctly timed setpoints are all taken, but the one whose number the stray took."""
     with _robot(lockstep=False, watchdog_s=WATCHDOG_S, buffer_s=BUFFER_S) as (_, client, ack):
         zero, t0 = (0.0,) * JOINTS, time.monotonic()
         _stream(client, [(ack["q"], zero)] * 20, t0)
-        client.send(client.setpoint_bytes(170, ack["q"], zero))
-        client.send(client.setpoint_bytes(60, ack["q"], zero))
+        client.send(client.setpoint_bytes(25, ack["q"], zero))
         _stream(client, [(ack["q"], zero)] * 60, t0 + 20 * PERIOD_S, first=21)
         client.until(time.monotonic() + 0.5)
     answered = {r.body["ack_seq"] for r in client.states if r.has("REPLY")}
     assert set(range(1, 81)) - answered == set(), "every own setpoint answered"
-    assert [r.body["refusal"] for r in client.replies(60)] == [0], "the stray, once"
+    assert [r.body["refusal"] for r in client.replies(25)] == [0], "the stray, once"
     last = client.states[-1].body
-    assert last["counters"][COUNTERS.index("late")] == 1
-    assert last["counters"][COUNTERS.index("replayed")] == 1, "the client's own 60"
+    assert last["counters"][COUNTERS.index("replayed")] == 1, "the client's own 25"
     assert last["counters"][COUNTERS.index("watchdog")] == 0
+    assert last["counters"][COUNTERS.index("refused")] == 0
 
 
 def test_watchdog_trips_at_the_documented_tick_and_latches() -> None:
@@ -448,3 +449,295 @@ def test_struct_formats_cover_the_sizes() -> None:
     assert head == 32
     for name, size in SIZES.items():
         assert head + struct.calcsize(struct_format(LAYOUTS[name])) == size, name
+
+
+# ------------------------------------------------- STOP and refusals are prompt (§4.5, §5, §7)
+
+
+def _arrived_by(client: DocClient, r: Received) -> int:
+    """An upper bound of the session time [ns] at which a packet answered by ``r`` arrived: the
+    session clock starts when the HELLO arrives (§5), after the client first sent it, and the
+    packet arrived before its answer came back."""
+    return r.recv_ns - client.hello_sent_ns
+
+
+def _stop_began(client: DocClient, name: str) -> int:
+    """Session time [ns] at which the tick that began a stop began, by the first state flagged
+    ``name``: states read the end of the last tick run, and that tick is the stop's first (or a
+    later one: this is an upper bound)."""
+    first = next(r for r in client.states if r.has(name) and r.head["session"] == client.session)
+    return first.body["t_sim_ns"] - PERIOD_NS
+
+
+def _sent_ahead(client: DocClient, setpoints: list, ahead_s: list) -> None:
+    """Real time: setpoint k (1, 2, ...) leaves ``ahead_s[k - 1]`` [s] before its slot
+    t0 + (k - 1) P."""
+    t0 = time.monotonic()
+    for k, ((q, qd), ahead) in enumerate(zip(setpoints, ahead_s, strict=True), start=1):
+        client.until(t0 + (k - 1) * PERIOD_S - ahead)
+        client.setpoint(q, qd, seq=k)
+
+
+def _until_flags(client: DocClient, *names: str, timeout_s: float = 5.0) -> Received:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        found = [r for r in client.states if r.has(*names) and r.head["session"] == client.session]
+        if found:
+            return found[0]
+        client.receive(0.05)
+    raise AssertionError(f"no state with {names}")
+
+
+def _answers(client: DocClient, seqs: range) -> dict[int, int]:
+    """The refusal code of every answer, by seq; each number answered exactly once."""
+    out = {}
+    for k in seqs:
+        replies = client.replies(k)
+        assert len(replies) == 1, f"setpoint {k} answered {len(replies)} times"
+        out[k] = replies[0].body["refusal"]
+    return out
+
+
+AHEAD_S = 0.06
+"""How far ahead of its slot a client sends in the tests of promptness [s]: more than a period,
+well inside the lead (MAX_AHEAD_S), with room for a descheduled test process."""
+
+
+def _ahead_ramp(n_on: int, n: int) -> list[float]:
+    """On schedule for the first ``n_on`` setpoints, then ever further ahead, up to AHEAD_S."""
+    return [min(AHEAD_S, max(0, k - n_on) * 0.004) for k in range(1, n + 1)]
+
+
+def test_stop_is_prompt_whatever_the_client_sent_ahead() -> None:
+    """§4.5: setpoints 1-30 on schedule, 31-100 sent up to 60 ms ahead (inside the lead), STOP
+    right after 100: the stop begins at the latest in the first tick that begins buffer + P
+    after the STOP arrived; every setpoint for that tick or later is answered LATCHED (once) and
+    never runs; those before it ran."""
+    n = 100
+    with _robot(lockstep=False, watchdog_s=WATCHDOG_S, buffer_s=BUFFER_S) as (_, client, ack):
+        _sent_ahead(client, [_ramp(ack, k) for k in range(1, n + 1)], _ahead_ramp(30, n))
+        stop = client.reply(client.stop())
+        _until_flags(client, "STOPPED", "HOLDING")
+    assert stop.body["refusal"] == REFUSALS["NONE"]
+    assert _stop_began(client, "STOPPED") <= _arrived_by(client, stop) + ack["buffer_ns"] + (
+        2 * PERIOD_NS
+    )
+    codes = _answers(client, range(1, n + 1))
+    cut = sorted(k for k, c in codes.items() if c == REFUSALS["LATCHED"])
+    assert cut and cut == list(range(cut[0], n + 1)), "the setpoints sent ahead are cut"
+    assert {codes[k] for k in range(1, cut[0])} == {REFUSALS["NONE"]}
+    assert max(r.body["applied_seq"] for r in client.states) == cut[0] - 1
+
+
+def test_a_refusal_stops_promptly_whatever_the_client_sent_ahead() -> None:
+    """§7: setpoints 31-60 sent up to 60 ms ahead, 61 out of range right after 60: the stop
+    begins at the latest buffer + P after 61 arrived; the setpoints queued for its tick or later
+    are answered LATCHED and never run."""
+    with _robot(lockstep=False, watchdog_s=WATCHDOG_S, buffer_s=BUFFER_S) as (_, client, ack):
+        setpoints = [_ramp(ack, k) for k in range(1, 62)]
+        q, qd = setpoints[60]
+        setpoints[60] = (_with_joint(q, 2, ack["q_max"][2] + math.radians(1.0)), qd)
+        ahead = _ahead_ramp(30, 61)
+        ahead[60] = ahead[59]
+        _sent_ahead(client, setpoints, ahead)
+        refused = client.reply(61)
+        _until_flags(client, "HALTED", "HOLDING")
+    assert refused.body["refusal"] == REFUSALS["RANGE"]
+    began = _stop_began(client, "HALTED")
+    assert began <= _arrived_by(client, refused) + ack["buffer_ns"] + 2 * PERIOD_NS
+    codes = _answers(client, range(1, 61))
+    cut = sorted(k for k, c in codes.items() if c == REFUSALS["LATCHED"])
+    assert cut and cut == list(range(cut[0], 61)), "those queued ahead are cut"
+    assert max(r.body["applied_seq"] for r in client.states) == cut[0] - 1
+
+
+def test_a_setpoint_beyond_the_lead_is_refused_early_and_stops_at_once() -> None:
+    """§5, §7: lead_ns = buffer + P + 100 ms in the ACK; setpoints 1-30 on schedule, then 31-80 at
+    once: the first that arrives more than lead_ns before its tick is refused EARLY, the session
+    halts, and the stop begins at the latest buffer + P after it arrived."""
+    with _robot(lockstep=False, watchdog_s=WATCHDOG_S, buffer_s=BUFFER_S) as (_, client, ack):
+        assert ack["lead_ns"] == ack["buffer_ns"] + PERIOD_NS + round(MAX_AHEAD_S * 1e9)
+        setpoints = [_ramp(ack, k) for k in range(1, 81)]
+        _sent_ahead(client, setpoints, [0.0] * 30 + [(k - 30) * PERIOD_S for k in range(31, 81)])
+        client.until(time.monotonic() + 0.3)
+        _until_flags(client, "HALTED", "HOLDING")
+    codes = _answers(client, range(1, 81))
+    early = [k for k, c in codes.items() if c == REFUSALS["EARLY"]]
+    assert len(early) == 1, codes
+    # Setpoint k of the burst arrives (k - 30) P ahead of its slot, the slots buffer + phase
+    # before their ticks (phase in [0, P)): beyond lead = buffer + P + 100 ms once
+    # (k - 30) P > P + 100 ms - phase.
+    ahead_periods = round(MAX_AHEAD_S / PERIOD_S)
+    assert 31 + ahead_periods <= early[0] <= 33 + ahead_periods, early
+    assert {codes[k] for k in codes if k > early[0]} == {REFUSALS["LATCHED"]}
+    refused = client.replies(early[0])[0]
+    assert refused.has("REFUSED") and refused.body["refusal_joint"] == NO_JOINT
+    began = _stop_began(client, "HALTED")
+    assert began <= _arrived_by(client, refused) + ack["buffer_ns"] + 2 * PERIOD_NS
+
+
+# ------------------------------------------------------------------ sessions (§4.1, §4.2)
+
+
+def test_a_retried_hello_is_answered_with_the_same_ack() -> None:
+    """§4.1: the same HELLO twice, 1 ms apart: each copy is answered with the same ACK, byte for
+    byte (one session, which then answers setpoints); a copy from another address is counted
+    replayed and not answered."""
+    with (
+        running_server(lockstep=True, home=np.deg2rad(HOME_DEG)) as server,
+        DocClient(server.address, KEY) as client,
+        DocClient(server.address, KEY) as other,
+    ):
+        data = client.hello_bytes(0x5EED, 100.0)
+        client.send(data)
+        time.sleep(0.001)
+        client.send(data)
+        acks = []
+        for _ in range(2):
+            client.sock.settimeout(2.0)
+            acks.append(client.sock.recv(4096))
+        assert acks[0] == acks[1], "the same ACK, byte for byte"
+        head, body = parse(KEY, acks[0])
+        assert body["status"] == STATUS["OK"] and body["nonce"] == 0x5EED
+        client.session = head["session"]
+        other.send(data)
+        other.sock.settimeout(0.3)
+        with pytest.raises(TimeoutError):
+            other.sock.recv(4096)
+        b = client.reply(client.setpoint(body["q"])).body
+        assert b["refusal"] == REFUSALS["NONE"]
+        assert b["counters"][COUNTERS.index("replayed")] == 1, "the other address's copy"
+
+
+def test_a_hello_retry_crossing_the_ack_keeps_one_session() -> None:
+    """§4.1 through a 60 ms delay each way: the HELLO is retried (100 ms) before its ACK comes
+    back (120 ms); the client's session is the robot's, and its setpoints are answered."""
+    with (
+        running_server(lockstep=True, home=np.deg2rad(HOME_DEG)) as server,
+        FaultProxy(("127.0.0.1", 0), server.address, Faults(delay_s=0.06)).start() as proxy,
+        DocClient(proxy.address, KEY) as client,
+    ):
+        ack = client.hello(100.0)
+        assert ack["status"] == STATUS["OK"]
+        for _ in range(5):
+            assert client.reply(client.setpoint(ack["q"])).body["refusal"] == REFUSALS["NONE"]
+
+
+def test_a_hello_while_the_arm_stops_is_refused_stopping() -> None:
+    """§4.2: 20 ms after a refusal at 110 deg/s, the arm still stopping: a HELLO is answered
+    STOPPING (session 0); retried with a fresh nonce, OK once the reference holds, with q at
+    rest, and a setpoint at that q is taken."""
+    with _robot(lockstep=False, watchdog_s=WATCHDOG_S, buffer_s=BUFFER_S) as (_, client, ack):
+        setpoints = [_ramp(ack, k, speed_deg=110.0) for k in range(1, 42)]
+        q, qd = setpoints[40]
+        setpoints[40] = (_with_joint(q, 2, ack["q_max"][2] + math.radians(1.0)), qd)
+        _stream(client, setpoints)
+        refused = client.reply(41)
+        assert refused.body["refusal"] == REFUSALS["RANGE"]
+        client.until(refused.recv_ns / 1e9 + 0.02)
+        busy = client.hello(100.0, wait_stopping=False)
+        assert (busy["status"], busy["head"]["session"]) == (STATUS["STOPPING"], 0)
+        ok = client.hello(100.0)
+        assert ok["status"] == STATUS["OK"]
+        zero = (0.0,) * JOINTS
+        b = client.reply(client.setpoint(ok["q"], zero)).body
+        assert b["refusal"] == REFUSALS["NONE"], "the ACK's q is where the reference rests"
+        assert b["flags"] & flag("ACTIVE")
+
+
+def test_the_acks_q_is_a_valid_setpoint_at_the_end_of_the_range() -> None:
+    """§2: the elbow driven onto q_max at 100 deg/s and held (its encoder reads beyond q_max):
+    the next session's ACK has q within [q_min, q_max], and a setpoint at it is taken."""
+    with _robot(home_deg=(-10.0, -20.0, 120.0, 0.0), watchdog_s=2.0) as (_, client, ack):
+        q, top, v = list(ack["q"]), ack["q_max"][2], math.radians(100.0)
+        for _ in range(60):
+            q[2] = min(top, q[2] + v * PERIOD_S)
+            client.reply(
+                client.setpoint(q, _with_joint((0.0,) * JOINTS, 2, v if q[2] < top else 0.0))
+            )
+        for _ in range(50):
+            last = client.reply(client.setpoint(q))
+        assert last.body["q"][2] > top + ack["q_atol"], "the encoder reads beyond q_max"
+        client.reply(client.stop())
+        again = client.hello(100.0)
+        assert all(lo <= x <= hi for lo, x, hi in zip(again["q_min"], again["q"], again["q_max"],
+                                                       strict=True))  # fmt: skip
+        b = client.reply(client.setpoint(again["q"])).body
+        assert (b["refusal"], b["applied_seq"]) == (REFUSALS["NONE"], 1)
+
+
+# ------------------------------------------------------------------------ watchdog (§8)
+
+
+def test_a_setpoint_due_in_the_trip_tick_does_not_rescue_it() -> None:
+    """§8, lock-step: setpoints 1-20, then 26 (21-25 lost). 26 is due in the tick that begins
+    (floor(W / P) + 1) P after 20's began: the watchdog trips there, and 26 is answered LATCHED."""
+    with _robot() as (_, client, ack):
+        for _ in range(20):
+            client.reply(client.setpoint(ack["q"]))
+        w = ack["watchdog_ns"] // PERIOD_NS
+        assert w == 5
+        r = client.reply(client.setpoint(ack["q"], seq=20 + w + 1))
+        assert r.body["refusal"] == REFUSALS["LATCHED"] and r.has("WATCHDOG")
+        trip = next(s for s in client.states if s.has("WATCHDOG"))
+        assert trip.body["t_sim_ns"] - trip.body["t_applied_ns"] == (w + 2) * PERIOD_NS
+        assert trip.body["applied_seq"] == 20
+
+
+# --------------------------------------------------------------- what the document says (§17)
+
+
+def test_a_hello_with_a_session_or_seq_is_malformed() -> None:
+    """§2: a HELLO has session 0 and seq 0; any other is malformed, dropped without an answer."""
+    with running_server(lockstep=True) as server, DocClient(server.address, KEY) as client:
+        for kw in ({"session": 7}, {"seq": 3}):
+            client.send(client.hello_bytes(secrets.randbits(64) or 1, 100.0, **kw))
+            client.sock.settimeout(0.3)
+            with pytest.raises(TimeoutError):
+                client.sock.recv(4096)
+        ack = client.hello(100.0)
+        assert ack["status"] == STATUS["OK"]
+        assert ack["counters"][COUNTERS.index("malformed")] == 2
+    assert "session 0 and seq 0 in HELLO" in _doc()
+
+
+def test_seq_zero_is_replayed_and_a_number_below_the_first_is_late() -> None:
+    """§4.4, as documented: a setpoint numbered 0 counts replayed; once the first setpoint is
+    taken, a number below it counts late. Neither is answered."""
+    with _robot() as (_, client, ack):
+        client.reply(client.setpoint(ack["q"], seq=10))
+        client.send(client.setpoint_bytes(0, ack["q"], (0.0,) * JOINTS))
+        client.send(client.setpoint_bytes(5, ack["q"], (0.0,) * JOINTS))
+        b = client.reply(client.setpoint(ack["q"], seq=11)).body
+        assert not client.replies(0) and not client.replies(5)
+        assert b["counters"][COUNTERS.index("replayed")] == 1
+        assert b["counters"][COUNTERS.index("late")] == 1
+    text = re.sub(r"\s+", " ", _doc())
+    assert (
+        "numbered 0 counts `replayed`" in text and "below the session's first counts `late`" in text
+    )
+
+
+def test_setpoints_numbered_by_count_after_a_pause_are_late() -> None:
+    """§5: setpoint s is due in tick i0 + (s - s0): a client that pauses 100 ms and numbers on by
+    count is behind its ticks (late, unanswered); numbered by its clock, it is on time again."""
+    with _robot(lockstep=False, watchdog_s=WATCHDOG_S, buffer_s=0.02) as (_, client, ack):
+        zero, t0 = (0.0,) * JOINTS, time.monotonic()
+        _stream(client, [(ack["q"], zero)] * 10, t0)
+        client.until(t0 + 19 * PERIOD_S)  # a 100 ms pause: slots 11-19 pass unsent
+        by_count = [client.setpoint(ack["q"], zero, seq=11 + i) for i in range(3)]
+        by_clock = 1 + round((time.monotonic() - t0) / PERIOD_S) + 1  # one slot ahead
+        _stream(client, [(ack["q"], zero)] * 5, time.monotonic(), first=by_clock)
+        client.until(time.monotonic() + 0.3)
+    assert all(not client.replies(k) for k in by_count)
+    assert all(client.replies(k) for k in range(by_clock, by_clock + 5))
+    assert "number their setpoints by the clock" in re.sub(r"\s+", " ", _doc())
+
+
+def test_the_document_says_what_holding_and_the_states_mean() -> None:
+    """§5: HOLDING says the reference is at rest, not the arm; a tick that applied a setpoint
+    gets no state of its own in real time."""
+    text = re.sub(r"\s+", " ", _doc())
+    assert "HOLDING says the reference is at rest, not the arm" in text
+    assert "a tick that applied a setpoint gets no state of its own" in text
+    assert "until the arm is at rest" not in text and "states to rest" not in text

@@ -73,7 +73,7 @@ def test_hmac_tag_is_rfc4231_truncated() -> None:
 def test_setpoint_bytes_at_documented_offsets() -> None:
     data = encode(_setpoint(), KEY)
     assert data[0:4] == MAGIC
-    assert data[4] == 2 and data[5] == 3 and data[6] == 4 and data[7] == 0
+    assert data[4] == 3 and data[5] == 3 and data[6] == 4 and data[7] == 0
     assert struct.unpack_from("<Q", data, 8)[0] == 0x1122334455667788
     assert struct.unpack_from("<I", data, 16)[0] == 7
     assert struct.unpack_from("<Q", data, 24)[0] == 123_456_789
@@ -88,6 +88,22 @@ def test_state_bytes_at_documented_offsets() -> None:
     assert struct.unpack_from("<4d", data, 128) == (5.0, -6.0, 7.0, -8.0)
     assert struct.unpack_from("<IBB", data, 160) == (0x000F0083, 2, 1)
     assert struct.unpack_from("<7II", data, 168) == (1, 2, 3, 4, 5, 6, 7, 42)
+
+
+def test_ack_lead_at_documented_offset() -> None:
+    """Version 3: the ACK's uint32 at 276 (reserved in version 2) is lead_ns."""
+    ack = Ack(Header(PacketType.ACK, 5, 1, 2), 9, 100.0, AckStatus.OK, 0, 50_000_000, 10_000_000,
+              *[(0.0,) * 4] * 5, 1e-6, 0.02, (0,) * 7, 110_000_000)  # fmt: skip
+    data = encode(ack, KEY)
+    assert struct.unpack_from("<I", data, 276)[0] == 110_000_000
+    assert decode(data, KEY).lead_ns == 110_000_000
+
+
+@pytest.mark.parametrize(("session", "seq"), [(7, 0), (0, 3)])
+def test_a_hello_with_a_session_or_seq_is_malformed(session, seq) -> None:
+    data = encode(Hello(Header(PacketType.HELLO, session, seq, 1), 5, 100.0), KEY)
+    with pytest.raises(MalformedPacket, match=f"HELLO with session {session} and seq {seq}"):
+        decode(data, KEY)
 
 
 @pytest.mark.parametrize(
@@ -110,6 +126,7 @@ def test_state_bytes_at_documented_offsets() -> None:
             1e-6,
             0.02,
             (0, 1, 2, 3, 4, 5, 2**32 - 1),
+            110_000_000,
         ),
         _setpoint(),
         _state(),

@@ -138,14 +138,40 @@ def test_corrupted_unauthenticated_and_replayed_packets_are_refused_and_counted(
 
 
 def test_replayed_hello_does_not_replace_the_session() -> None:
-    with running_server(lockstep=True, home=HOME) as server, LinkClient(server.url, KEY) as link:
-        hello = encode(Hello(Header(PacketType.HELLO, 0, 0, time.monotonic_ns()), 77, 100.0), KEY)
-        link.send_raw(hello)
-        assert wait_for(lambda: server.session is not None)
-        first = server.session.id
-        link.send_raw(hello)
-        assert wait_for(lambda: server.counters.replayed == 1)
-        assert server.session.id == first
+    """A copy of the HELLO from its address (a retry) is answered with the same ACK, byte for
+    byte; from another address it is counted replayed, unanswered. Neither opens a session."""
+    hello = encode(Hello(Header(PacketType.HELLO, 0, 0, time.monotonic_ns()), 77, 100.0), KEY)
+    with (
+        running_server(lockstep=True, home=HOME) as server,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other,
+    ):
+        sock.settimeout(WAIT_S)
+        sock.sendto(hello, server.address)
+        first = sock.recv(4096)
+        session = server.session.id
+        sock.sendto(hello, server.address)
+        assert sock.recv(4096) == first, "the same ACK again"
+        other.settimeout(0.3)
+        other.sendto(hello, server.address)
+        with pytest.raises(TimeoutError):
+            other.recv(4096)
+        assert server.counters.replayed == 1
+        assert server.session.id == session == decode(first, KEY).header.session
+
+
+def test_hello_retry_through_a_delay_is_one_session() -> None:
+    """A 60 ms delay each way: the client's HELLO is retried (100 ms) before its ACK is back
+    (120 ms); the retry is the same session, whose setpoints are answered."""
+    with (
+        running_server(lockstep=True, home=HOME) as server,
+        FaultProxy(("127.0.0.1", 0), server.address, Faults(delay_s=0.06)).start() as proxy,
+        LinkClient(proxy.url, KEY) as link,
+    ):
+        link.open(100.0)
+        assert link.session == server.session.id
+        assert _hold(link, 3).applied_seq == 3
+        assert proxy.stats["up"].forwarded >= 2, "the HELLO was retried"
 
 
 def test_reflected_state_is_malformed() -> None:
@@ -238,20 +264,33 @@ def _check_stop_after_refusal(server, refused_seq: int) -> None:
     assert np.abs(trace[-1].qd).max() < REST_SPEED
 
 
+@contextlib.contextmanager
+def _lockstep_session(**kwargs: float) -> Iterator[tuple[LinkServer, LinkClient]]:
+    """A lock-step server at HOME and an open session with it."""
+    with (
+        running_server(lockstep=True, home=HOME, **kwargs) as server,
+        LinkClient(server.url, KEY) as link,
+    ):
+        link.open(100.0)
+        yield server, link
+
+
+def _refused_in_motion(link: LinkClient, v: np.ndarray, n: int, elbow: float) -> int:
+    """Setpoints 1..n of the ramp to ``v`` [rad/s], then n + 1 with the elbow at ``elbow``
+    [rad] (out of range, or NaN); the refused one's seq."""
+    for k in range(1, n + 1):
+        link.send_setpoint(*_ramp(k, v))
+    q, qd = _ramp(n + 1, v)
+    q[2] = elbow
+    return link.send_setpoint(q, qd)[0]
+
+
 def test_refusal_in_motion_stops_the_arm_and_holds() -> None:
     """Lock-step at 18.7 deg/s: an out-of-range setpoint is refused, the valid setpoints after it
     are refused LATCHED (the motion does not go on), the arm stops at half a_max and holds."""
     v = np.deg2rad([18.7, 0.0, 0.0, 0.0])
-    with (
-        running_server(lockstep=True, home=HOME, watchdog_s=MAX_WATCHDOG_S) as server,
-        LinkClient(server.url, KEY) as link,
-    ):
-        link.open(100.0)
-        for k in range(1, 41):
-            link.send_setpoint(*_ramp(k, v))
-        q, qd = _ramp(41, v)
-        q[2] = server.robot.model.rom.q_max[2] + np.deg2rad(1.0)
-        refused, _ = link.send_setpoint(q, qd)
+    with _lockstep_session(watchdog_s=MAX_WATCHDOG_S) as (server, link):
+        refused = _refused_in_motion(link, v, 40, server.robot.model.rom.q_max[2] + np.deg2rad(1.0))
         state = _reply(link, refused)
         assert (state.refusal, state.refusal_joint) == (Refusal.RANGE, 2)
         for k in range(42, 102):  # the motion goes on for 0.6 s: the robot must not follow
@@ -324,23 +363,39 @@ def test_segment_speed_refusal_is_the_answer_to_that_setpoint() -> None:
     assert all(answers[k].refusal == Refusal.NONE for k in range(1, 6))
 
 
-def test_stray_setpoint_far_ahead_does_not_lock_the_client_out() -> None:
-    """Real time: one authentic setpoint numbered 150 ahead (beyond the 1 s window: late) and one
-    numbered 40 ahead (inside it: it takes its own tick only): the client's correctly timed
-    setpoints go on being taken and applied."""
+def test_stray_setpoint_ahead_does_not_lock_the_client_out() -> None:
+    """Real time: one authentic setpoint numbered 5 ahead (inside the lead: it takes its own tick
+    only): the client's correctly timed setpoints go on being taken and applied."""
     with _real_time_session() as (server, link):
 
         def strays(k: int) -> None:
             if k == 20:
-                link.send_raw(_setpoint_bytes(link, link.seq + 150, HOME))
-                link.send_raw(_setpoint_bytes(link, link.seq + 40, HOME))
+                link.send_raw(_setpoint_bytes(link, link.seq + 5, HOME))
 
         answers = _stream(link, [(HOME, np.zeros(4))] * 60, strays)
-        lost = {19 + 40}  # the client's own setpoint for the stray's tick: taken before
+        lost = {19 + 5}  # the client's own setpoint for the stray's tick: taken before
         assert set(range(1, 61)) - lost <= set(answers), sorted(set(range(1, 61)) - set(answers))
         assert all(answers[k].refusal == Refusal.NONE for k in answers)
-        assert server.counters.late == 1 and server.counters.watchdog == 0
+        assert server.counters.late == 0 and server.counters.watchdog == 0
         assert server.counters.replayed == 1
+
+
+def test_setpoint_beyond_the_lead_is_refused_early() -> None:
+    """Real time: a setpoint numbered 150 ahead (1.5 s, beyond buffer + P + 100 ms) is refused EARLY
+    at once and halts the session; the client's next setpoints are LATCHED."""
+    with _real_time_session() as (server, link):
+
+        def stray(k: int) -> None:
+            if k == 20:
+                link.send_raw(_setpoint_bytes(link, link.seq + 150, HOME))
+
+        answers = _stream(link, [(HOME, np.zeros(4))] * 30, stray)
+        early = answers[19 + 150]
+        assert (early.refusal, early.refusal_joint) == (Refusal.EARLY, NO_JOINT)
+        assert early.flags & StateFlag.REFUSED
+        assert {answers[k].refusal for k in range(22, 31)} == {Refusal.LATCHED}
+        assert server.lead_ns == server.buffer_ns + server.period_ns + 100_000_000
+        assert server.counters.late == 0
 
 
 def test_stop_runs_the_setpoints_in_the_buffer_and_reports_them() -> None:
@@ -432,6 +487,67 @@ def test_watchdog_trips_at_the_documented_tick(watchdog_ms) -> None:
     assert start_ns - (last.t_sim_ns - server.period_ns) == _trip_after_ns(server)
     assert not any(r.flags & StateFlag.WATCHDOG for r in trace[:trip])
     assert server.counters.watchdog == 1
+
+
+@pytest.mark.parametrize("watchdog_ms", [50.0, 55.0, 10.0])
+def test_a_setpoint_due_in_the_trip_tick_does_not_rescue_it(watchdog_ms) -> None:
+    """Lock-step: after the 10th setpoint, the next one sent is due in the trip tick itself: the
+    watchdog trips there all the same, and that setpoint is answered LATCHED."""
+    with (
+        running_server(lockstep=True, home=HOME, watchdog_s=watchdog_ms / 1e3) as server,
+        LinkClient(server.url, KEY) as link,
+    ):
+        link.open(100.0)
+        _hold(link, 10)
+        link.seq += _trip_after_ns(server) // server.period_ns - 1
+        seq, _ = link.send_setpoint(HOME, np.zeros(4))
+        state = _reply(link, seq)
+        trace = list(server.trace)
+    assert state.refusal == Refusal.LATCHED and state.flags & StateFlag.WATCHDOG
+    trip = trace[_trip_index(trace)]
+    assert trip.applied_seq == 0 and trip.t_sim_ns == state.t_sim_ns, "the trip is its tick"
+    assert server.counters.applied == 10 and server.counters.watchdog == 1
+
+
+def test_hello_while_the_arm_stops_in_lockstep_runs_the_stop_first() -> None:
+    """Lock-step: a HELLO after a refusal in motion (the stop not yet run: lock-step advances
+    with setpoints) runs the stop to rest, then opens the session: its ACK's q is where the
+    reference rests, and a setpoint there is taken."""
+    v = np.deg2rad([60.0, 0.0, 0.0, 0.0])
+    with _lockstep_session(watchdog_s=MAX_WATCHDOG_S) as (server, link):
+        seq = _refused_in_motion(link, v, 30, np.nan)
+        assert _reply(link, seq).refusal == Refusal.NOT_FINITE
+        assert np.abs(server.trace[-1].qd_ref).max() > np.deg2rad(10.0), "still moving"
+        ack = link.open(100.0)
+        rest = server.trace[-1]
+        assert not np.any(rest.qd_ref) and rest.flags & StateFlag.HOLDING
+        np.testing.assert_array_equal(ack.q, rest.q_ref)
+        seq, _ = link.send_setpoint(np.array(ack.q), np.zeros(4))
+        assert _reply(link, seq).refusal == Refusal.NONE
+
+
+def test_hello_from_the_sessions_address_in_motion_stops_it_and_is_refused_stopping() -> None:
+    """Real time: a HELLO from the streaming client's own address, mid-motion, is answered
+    STOPPING and stops the session it would replace (STOPPED, prompt); the client's retry
+    opens a new session once the reference holds."""
+    v = np.deg2rad([60.0, 0.0, 0.0, 0.0])
+    with _real_time_session() as (server, link):
+        _stream(link, [_ramp(k, v) for k in range(1, 41)])
+        old = server.session
+        link.send_raw(_hello_bytes(31337))  # as a client restarted at the same address would
+        end = time.monotonic() + WAIT_S
+        answer = None
+        while answer is None and time.monotonic() < end:
+            answer = next((p for p in link._read(0.05) if isinstance(p, Ack)), None)
+        assert answer is not None and answer.nonce == 31337
+        assert (answer.status, answer.header.session) == (AckStatus.STOPPING, 0)
+        assert int(StateFlag.STOPPED) in old.latches
+        link.open(100.0)
+        assert server.session is not old and server.session.id == link.session
+        trace = [r for r in server.trace if r.session == old.id]
+    stopped = [r for r in trace if r.flags & StateFlag.STOPPED]
+    assert stopped and not any(r.applied_seq for r in stopped), "no setpoint after the HELLO"
+    assert stopped[-1].flags & StateFlag.HOLDING
 
 
 def _trip_index(trace: list) -> int:
@@ -685,6 +801,8 @@ def test_serve_logs_sessions_refusal_bursts_and_watchdog_trips(caplog) -> None:
     ):
         with LinkClient(server.url, KEY, timeout_s=0.3) as other, pytest.raises(LinkError):
             other.open(200.0)  # retried HELLOs with the wrong rate: one line
+        with LinkClient(server.url, KEY, timeout_s=0.3) as other, pytest.raises(LinkError):
+            other.open(100.0002)  # outside 1e-6: named with every digit
         link.open(100.0)
         _hold(link, 3)
         link.seq += 10  # a gap beyond the 50 ms watchdog
@@ -696,11 +814,12 @@ def test_serve_logs_sessions_refusal_bursts_and_watchdog_trips(caplog) -> None:
         _reply(link, link.send_stop())
     lines = [r.getMessage() for r in caplog.records if r.name == events.__name__]
     text = "\n".join(lines)
-    assert len([ln for ln in lines if "refused: BAD_RATE" in ln]) == 1, text
+    assert len([ln for ln in lines if "refused: BAD_RATE" in ln]) == 2, text
+    assert any("asked for 100.0002 Hz, the robot streams at 100 Hz" in ln for ln in lines), text
     assert len([ln for ln in lines if " opened by 127.0.0.1:" in ln]) == 2, text
     assert any("watchdog tripped at t = 0.080 s, 60 ms after" in ln for ln in lines), text
     assert any("ended (replaced by a new session): 3 setpoints applied" in ln for ln in lines), text
     assert any("setpoint 3 refused: NOT_FINITE on J1 shoulder_hadd" in ln for ln in lines), text
     assert any("setpoints refused: 20 more in" in ln and "(LATCHED 20)" in ln for ln in lines), text
     assert any("ended (STOP): 2 setpoints applied, 21 refused" in ln for ln in lines), text
-    assert len(lines) <= 12, text
+    assert len(lines) <= 13, text

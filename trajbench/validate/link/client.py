@@ -58,6 +58,7 @@ from trajbench.validate.link.protocol import (
     foreign_ack,
     parse_address,
     period_ns,
+    rate_text,
     vector,
 )
 from trajbench.validate.link.service import resolve
@@ -177,7 +178,12 @@ class LinkClient:
             self._sock.send(data)
 
     def open(self, rate_hz: float) -> Ack:
-        """HELLO until an ACK comes (a new nonce per try); the session is then open.
+        """HELLO until an ACK comes; the session is then open.
+
+        One nonce, the same HELLO sent again every :data:`HELLO_RETRY_S` until an ACK echoes it
+        (the robot answers every copy with the same ACK, so a retry that crosses the ACK is the
+        same session); after a STOPPING answer (the arm is still stopping) a fresh nonce,
+        :data:`HELLO_RETRY_S` later.
 
         Raises:
             InputError: a rate outside 100-1000 Hz.
@@ -185,32 +191,50 @@ class LinkClient:
         """
         rate_hz = check_rate(rate_hz)
         end = time.monotonic() + self.timeout_s
-        nonces: set[int] = set()
+        stopping = False
         while time.monotonic() < end:
             nonce = secrets.randbits(64) or 1  # unpredictable: not a seeded choice
-            nonces.add(nonce)
             header = Header(PacketType.HELLO, 0, 0, time.monotonic_ns())
-            self.send_raw(encode(Hello(header, nonce, rate_hz), self._key))
-            retry = min(end, time.monotonic() + HELLO_RETRY_S)
-            while (left := retry - time.monotonic()) > 0:
-                for packet in self._read(left):
-                    if isinstance(packet, Ack) and packet.nonce in nonces:
-                        return self._opened(packet, rate_hz)
-                    if isinstance(packet, _ForeignAck) and packet.nonce in nonces:
-                        raise LinkError(
-                            f"the robot at {self.address} speaks link protocol version "
-                            f"{packet.version}; this client speaks version {VERSION}"
-                        )
+            ack = self._ack_of(encode(Hello(header, nonce, rate_hz), self._key), nonce, end)
+            if ack is None:
+                break
+            if ack.status is not AckStatus.STOPPING:
+                return self._opened(ack, rate_hz)
+            stopping = True
+            time.sleep(max(0.0, min(HELLO_RETRY_S, end - time.monotonic())))
+        if stopping:
+            raise LinkError(
+                f"the robot at {self.address} was still stopping its arm after "
+                f"{self.timeout_s:g} s (STOPPING): try again when it holds"
+            )
         raise LinkError(
             f"no answer from the robot at {self.address} within {self.timeout_s:g} s (a wrong key "
             "looks the same as no robot: the robot drops what it cannot authenticate, silently)"
         )
 
+    def _ack_of(self, hello: bytes, nonce: int, end: float) -> Ack | None:
+        """Send ``hello`` every :data:`HELLO_RETRY_S` until an ACK echoing ``nonce`` comes
+        (None: none by ``end``, monotonic seconds)."""
+        while time.monotonic() < end:
+            self.send_raw(hello)
+            retry = min(end, time.monotonic() + HELLO_RETRY_S)
+            while (left := retry - time.monotonic()) > 0:
+                for packet in self._read(left):
+                    if isinstance(packet, Ack) and packet.nonce == nonce:
+                        return packet
+                    if isinstance(packet, _ForeignAck) and packet.nonce == nonce:
+                        raise LinkError(
+                            f"the robot at {self.address} speaks link protocol version "
+                            f"{packet.version}; this client speaks version {VERSION}"
+                        )
+        return None
+
     def _opened(self, ack: Ack, rate_hz: float) -> Ack:
         if ack.status is AckStatus.BAD_RATE:
             raise LinkError(
-                f"the robot at {self.address} streams at {ack.rate_hz:g} Hz, not {rate_hz:g} Hz: "
-                f"stream at its rate (rate_hz={ack.rate_hz:g}) or serve with --rate {rate_hz:g}"
+                f"the robot at {self.address} streams at {rate_text(ack.rate_hz)} Hz, not "
+                f"{rate_text(rate_hz)} Hz: stream at its rate (rate_hz={rate_text(ack.rate_hz)}) "
+                f"or serve with --rate {rate_text(rate_hz)}"
             )
         if ack.status is not AckStatus.OK:
             why = {
@@ -619,14 +643,15 @@ def _send_all(
     """Send every setpoint at its deadline; the send times and deadlines [ns], shape (S,)."""
     n = stream.q.shape[0]
     sends = np.zeros(n, dtype=np.int64)
-    t0 = time.monotonic_ns() + p_ns
-    deadlines = t0 + np.arange(n, dtype=np.int64) * p_ns
+    deadlines = time.monotonic_ns() + p_ns + np.arange(n, dtype=np.int64) * p_ns
     silence_ns = round(link.timeout_s * 1e9)
     last_heard = time.monotonic_ns()
     for k in range(n):
         before = len(received)
         _wait_until(link, int(deadlines[k]), received)
         _, sends[k] = link.send_setpoint(stream.q[k], stream.qd[k])
+        if k == 0:  # the robot's schedule starts from this one's arrival: so does the client's
+            deadlines += sends[0] - deadlines[0]
         if len(received) > before:
             last_heard = received[-1][0]
         elif sends[k] - last_heard > silence_ns:
@@ -640,7 +665,8 @@ def _send_all(
 
 def _stop(link: LinkClient, received: list) -> None:
     """STOP until its reply comes, then read states until the session's last one (STOPPED and
-    HOLDING: the arm at rest after every setpoint taken), or until the timeout passes."""
+    HOLDING: every setpoint taken has run and the reference is at rest), or until the timeout
+    passes."""
     end = time.monotonic() + link.timeout_s
     replied = False
     final = int(StateFlag.STOPPED | StateFlag.HOLDING)

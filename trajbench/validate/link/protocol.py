@@ -1,4 +1,4 @@
-"""The robot-link wire protocol, version 2: fixed-size little-endian UDP packets with an HMAC tag.
+"""The robot-link wire protocol, version 3: fixed-size little-endian UDP packets with an HMAC tag.
 
 Every packet is a 32-byte header, a body whose size depends on the packet type, and a 16-byte
 tag: HMAC-SHA256 over every byte before it with the shared key, truncated to its first 16 bytes
@@ -32,9 +32,9 @@ from urllib.parse import SplitResult, urlsplit
 from trajbench.errors import InputError, TrajbenchError
 from trajbench.types import N_JOINTS
 
-VERSION = 2
-"""Protocol version carried in every header (2: the ACK carries the limits; a refusal halts the
-session; see ``docs/link.md``)."""
+VERSION = 3
+"""Protocol version carried in every header (3: the ACK carries the lead a setpoint may have;
+STOP and refusals are prompt; a HELLO is retried with its nonce; see ``docs/link.md``)."""
 
 MAGIC = b"TBLK"
 """First four bytes of every packet."""
@@ -105,6 +105,7 @@ class Refusal(enum.IntEnum):
     VELOCITY = 3  # |qd| above V_max
     SEGMENT_SPEED = 4  # reaching q within one period from the current reference exceeds V_max
     LATCHED = 5  # the session is stopped (refusal, watchdog or STOP): no motion until a new one
+    EARLY = 6  # real time: it arrived more than the ACK's lead_ns before its tick began
 
 
 class AckStatus(enum.IntEnum):
@@ -115,6 +116,7 @@ class AckStatus(enum.IntEnum):
     BAD_RATE = 2  # the requested rate is not the server's (the ACK's rate_hz says which)
     BAD_JOINTS = 3  # the joint count is not the server's
     BUSY = 4  # another client's session is alive
+    STOPPING = 5  # the arm is still stopping: a HELLO is answered OK once the reference holds
 
 
 class AckFlag(enum.IntFlag):
@@ -232,7 +234,8 @@ class Ack:
         flags: :class:`AckFlag` bits.
         watchdog_ns: the watchdog timeout [ns].
         buffer_ns: the server's jitter buffer [ns] (0: lock-step, no deadlines).
-        q: the robot's joint angles at session start [rad], 4 values.
+        q: where the robot's reference holds [rad], 4 values, within [q_min, q_max]: a setpoint
+            (q, 0) is taken as a session's first.
         q_min: lower end of the range of motion it enforces [rad], 4 values.
         q_max: upper end of the range of motion [rad], 4 values.
         v_max: speed limit V_max [rad/s], 4 values.
@@ -240,6 +243,8 @@ class Ack:
         q_atol: tolerance of the range check [rad] (q in [q_min - q_atol, q_max + q_atol]).
         v_rtol: relative tolerance of the speed checks [-] (speeds up to V_max (1 + v_rtol)).
         counters: the server-wide counters (:data:`COUNTER_NAMES`).
+        lead_ns: real time: the longest a setpoint may arrive before its tick begins [ns] (the
+            jitter buffer + one period + 100 ms; 0 in lock-step, where there is no wall clock).
     """
 
     header: Header
@@ -257,6 +262,7 @@ class Ack:
     q_atol: float
     v_rtol: float
     counters: tuple[int, ...]
+    lead_ns: int = 0
 
 
 @dataclass(frozen=True)
@@ -332,7 +338,7 @@ def _fields(packet: Packet) -> tuple:
         return (packet.nonce, packet.rate_hz, int(packet.status), 0, int(packet.flags),
                 packet.watchdog_ns, packet.buffer_ns, *packet.q, *packet.q_min, *packet.q_max,
                 *packet.v_max, *packet.stop_decel, packet.q_atol, packet.v_rtol,
-                *packet.counters, 0)  # fmt: skip
+                *packet.counters, packet.lead_ns)  # fmt: skip
     if isinstance(packet, Setpoint):
         return (*packet.q, *packet.qd)
     if isinstance(packet, State):
@@ -385,6 +391,9 @@ def decode(data: bytes, key: bytes) -> Packet:
                               "joints")  # fmt: skip
     if rsv1 or rsv2:
         raise MalformedPacket("header reserved bytes", version, ptype, "reserved")
+    if kind is PacketType.HELLO and (session or seq):
+        raise MalformedPacket(f"HELLO with session {session} and seq {seq}, expected 0 and 0",
+                              version, ptype, "reserved")  # fmt: skip
     if n != SIZES[kind]:
         raise MalformedPacket(f"{kind.name} of {n} bytes, expected {SIZES[kind]}", version, ptype,
                               "size")  # fmt: skip
@@ -449,7 +458,7 @@ def _build(header: Header, f: tuple) -> Packet:
     if kind is PacketType.HELLO:
         return Hello(header, f[0], f[1])
     if kind is PacketType.ACK:
-        if f[3] or f[-1]:
+        if f[3]:
             raise MalformedPacket("ACK reserved bytes", header.version, int(kind), "reserved")
         try:
             status = AckStatus(f[2])
@@ -458,7 +467,7 @@ def _build(header: Header, f: tuple) -> Packet:
         v = [vector(f[7 + i * j : 7 + (i + 1) * j]) for i in range(5)]
         k = 7 + 5 * j
         return Ack(header, f[0], f[1], status, f[4], f[5], f[6], v[0], v[1], v[2], v[3], v[4],
-                   f[k], f[k + 1], tuple(f[k + 2 : k + 2 + c]))  # fmt: skip
+                   f[k], f[k + 1], tuple(f[k + 2 : k + 2 + c]), f[k + 2 + c])  # fmt: skip
     if kind is PacketType.SETPOINT:
         return Setpoint(header, vector(f[:j]), vector(f[j : 2 * j]))
     if kind is PacketType.STATE:
@@ -585,6 +594,12 @@ def check_rate(rate_hz: float, field: str = "rate") -> float:
             value=rate_hz,
         )
     return rate
+
+
+def rate_text(rate_hz: float) -> str:
+    """A rate [Hz] as messages print it: every significant digit (15), so that 100.0002 Hz is
+    not printed as 100 Hz, and whole rates without a decimal point."""
+    return f"{rate_hz:.15g}"
 
 
 def period_ns(rate_hz: float) -> int:

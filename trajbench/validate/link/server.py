@@ -3,27 +3,31 @@
 One UDP socket, one session at a time. Every datagram goes through the same gate, and is dropped
 and counted at the first check it fails (``docs/link.md`` §7 gives the order and the counters):
 size and layout (malformed), HMAC tag (bad_auth), session id and a sequence number not taken
-before (replayed), its tick (late: real time, it arrived after its tick began or more than
-:data:`MAX_EARLY_S` before; lock-step, its tick has run). Then a setpoint's content: NaN, range
-of motion, V_max; and the speed of the segment that would reach it from the reference at the
-start of its tick. A refused setpoint **halts the session**: the arm makes a controlled stop and
-holds, and every later setpoint is refused (LATCHED) until a new HELLO, as after the watchdog
-or a STOP.
+before (replayed), its tick (late: real time, it arrived after its tick began; lock-step, its
+tick has run). Then a setpoint's lead (real time: refused EARLY when it arrived more than the
+buffer + P + :data:`MAX_AHEAD_S` before its tick), its content: NaN, range of motion, V_max;
+and the speed of the segment that would reach it from the reference at the start of its tick.
+A refused setpoint **halts the session**: the arm makes a controlled stop and holds, and every
+later setpoint is refused (LATCHED) until a new HELLO, as after the watchdog or a STOP.
 
 Time is kept in whole stream periods ("ticks"), tick k covering session time [kP, (k+1)P].
 Setpoint s is due in tick i0 + (s - s0), where s0 is the session's first setpoint and i0 its
 tick. The reference is **planned** one tick at a time, in order, as soon as the tick's fate is
 known: when its setpoint has been taken and the tick before it is planned, or (real time) when
-the tick has begun without its setpoint, which can then only be late. The physics **runs** the
-planned ticks: in real time tick k as soon as the wall clock passes (k+1)P, in lock-step at
-once. So every setpoint is decided (taken, or refused with its reason) in one place, before its
-tick runs, and answered with that decision: at once in the usual case that the setpoint before
-it has been planned, otherwise as soon as its own tick is planned.
+the tick has begun without its setpoint, which can then only be late. In real time a tick is
+planned only once it begins less than the jitter buffer + one period from now (the
+**horizon**): a stream on schedule is answered on arrival, one sent ahead waits. The physics
+**runs** the planned ticks: in real time tick k as soon as the wall clock passes (k+1)P, in
+lock-step at once. So every setpoint is decided (taken, or refused with its reason) in one
+place, before its tick runs, and answered with that decision: at once in the usual case that
+the setpoint before it has been planned, otherwise as soon as its own tick is planned.
 
 Real time: i0 is the first tick that begins at least the jitter buffer after s0 arrived. A STOP
-ends the session after the setpoints already taken: its stop begins in the tick after theirs
-(at the latest the buffer after the STOP arrived), and a state follows every tick until the
-reference is at rest.
+ends the session promptly: its stop begins in its own tick, at the latest in the first tick
+beyond the horizon when it arrived (within buffer + 2 P), and never in a tick already planned;
+the setpoints taken for that tick or later are answered LATCHED. A refusal stops the same way.
+A state follows every tick after a STOP until the reference is at rest. A HELLO is refused
+STOPPING while the reference moves; the same HELLO again (its retry) gets the same ACK.
 """
 
 from __future__ import annotations
@@ -77,6 +81,7 @@ from trajbench.validate.link.protocol import (
     encode,
     hello_nonce,
     period_ns,
+    rate_text,
     vector,
 )
 from trajbench.validate.link.service import UdpService, bound_socket, check_duration
@@ -95,12 +100,13 @@ JITTER_BUFFER_S = 0.01
 this long after the session's first setpoint arrived, plus (s - s0) periods; it is late (dropped)
 if it arrives after its period began. A steady stream tolerates this much arrival jitter."""
 
-MAX_EARLY_S = 1.0
-"""A setpoint due more than this far ahead [s] is dropped as late (outside the buffer)."""
+MAX_AHEAD_S = 0.1
+"""Real time: how far ahead of its schedule [s] a setpoint may arrive. A stream on schedule
+arrives the jitter buffer + up to one period before each tick, so the lead (``lead_ns`` in the
+ACK) is buffer + P + this; a setpoint that arrives earlier before its tick is refused EARLY."""
 
-MAX_BUFFER_S = 0.5 * MAX_EARLY_S
-"""Longest jitter buffer accepted [s] (a first setpoint is due the buffer after it arrived, so the
-buffer must stay well inside :data:`MAX_EARLY_S`)."""
+MAX_BUFFER_S = 0.5
+"""Longest jitter buffer accepted [s]."""
 
 ALIVE_S = 1.0
 """A session is alive (and gets unsolicited states, and keeps the physics running) until this
@@ -123,8 +129,8 @@ NONCE_MEMORY = 4096
 
 SEQ_MEMORY = 4096
 """Sequence numbers of a session remembered as taken (a number older than all of them counts as
-replayed); more than the setpoints of :data:`MAX_EARLY_S` at 1 kHz, so every one that could
-still be on time is remembered."""
+replayed); more than the setpoints of the longest lead (buffer + P + :data:`MAX_AHEAD_S`) at
+1 kHz, so every one that could still be on time is remembered."""
 
 RECEIVE_BUFFER = 1 << 20
 """Socket receive buffer requested [bytes]."""
@@ -244,6 +250,14 @@ class _Answer(NamedTuple):
     t_echo_ns: int
     refusal: Refusal
     joint: int
+
+
+class _Answered(NamedTuple):
+    """A HELLO answered: who sent it, the ACK's bytes, and the session it opened (0: refused)."""
+
+    peer: tuple
+    ack: bytes
+    session: int
 
 
 class _SeqMemory:
@@ -387,7 +401,9 @@ class LinkServer(UdpService):
         self.events = ServerLog()
         """The log of sessions, refused HELLOs, refusal bursts and watchdog trips."""
         self._key = bytes(key)
-        self._early_ns = round(MAX_EARLY_S * 1e9)
+        self.lead_ns = 0 if lockstep else (self.buffer_ns + self.period_ns
+                                           + round(MAX_AHEAD_S * 1e9))  # fmt: skip
+        """Real time: the longest a setpoint may arrive before its tick begins [ns]."""
         self._limits = robot.model.rom
         self._v_limit = self._limits.v_max * (1 + LIMIT_RTOL)
         self._q_lo = (self._limits.q_min - ROM_ATOL).tolist()
@@ -396,8 +412,7 @@ class LinkServer(UdpService):
         zero = [0.0] * len(robot.last.q)
         self._run_ref = _Reference(robot.last.q.tolist(), zero, zero, Motion.HOLD)
         self._plan_ref = self._run_ref
-        self._nonces: collections.deque[int] = collections.deque(maxlen=NONCE_MEMORY)
-        self._nonce_set: set[int] = set()
+        self._hellos: collections.OrderedDict[int, _Answered] = collections.OrderedDict()
         self._sock = bound_socket(host, port, "host")
         with contextlib.suppress(OSError):
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
@@ -431,7 +446,10 @@ class LinkServer(UdpService):
             wait = IDLE_WAIT_S
             s = self.session
             if not self.lockstep and s is not None and not s.paused:
-                wait = min(wait, max(0.0, (s.t0_ns + (s.ticks + 1) * self.period_ns - now) / 1e9))
+                wake = s.t0_ns + (s.ticks + 1) * self.period_ns  # the next tick ends
+                if s.plan_next in s.pending:  # a setpoint sent ahead comes within the horizon
+                    wake = min(wake, s.t0_ns + self._release_ns(s.plan_next))
+                wait = min(wait, max(0.0, (wake - now) / 1e9))
             readable, _, _ = select.select([sock], [], [], wait)
             now = time.monotonic_ns()  # every datagram that arrived before now is read next
             if readable:  # first: queued setpoints carry the times they arrived
@@ -495,15 +513,18 @@ class LinkServer(UdpService):
         return not s.latches and now_ns - s.last_packet_ns < ALIVE_S * 1e9
 
     def _on_hello(self, hello: Hello, peer: tuple, recv_ns: int) -> None:
-        if hello.nonce in self._nonce_set:
-            self.counters.replayed += 1
+        known = self._hellos.get(hello.nonce)
+        if known is not None:  # a retry gets the same answer; a copy from elsewhere, none
+            s = self.session
+            current = known.session == 0 or (s is not None and s.id == known.session)
+            if known.peer == peer and current:
+                self._send_bytes(known.ack, peer)
+            else:
+                self.counters.replayed += 1
             return
-        if len(self._nonces) == self._nonces.maxlen:
-            self._nonce_set.discard(self._nonces[0])
-        self._nonces.append(hello.nonce)
-        self._nonce_set.add(hello.nonce)
         if not abs(hello.rate_hz - self.rate_hz) <= RATE_RTOL * self.rate_hz:
-            why = f"asked for {hello.rate_hz:g} Hz, the robot streams at {self.rate_hz:g} Hz"
+            why = (f"asked for {rate_text(hello.rate_hz)} Hz, the robot streams at "
+                   f"{rate_text(self.rate_hz)} Hz")  # fmt: skip
             self._refuse_hello(peer, hello.nonce, AckStatus.BAD_RATE, recv_ns, why)
             return
         old = self.session
@@ -511,26 +532,46 @@ class LinkServer(UdpService):
             why = f"session {session_name(old.id)} of {peer_name(old.peer)} is alive"
             self._refuse_hello(peer, hello.nonce, AckStatus.BUSY, recv_ns, why)
             return
+        if old is not None and self._run_ref.motion is not Motion.HOLD:
+            # The arm still moves: a session starts from a reference at rest. The session the
+            # HELLO would replace (its own address's, or one gone quiet) ends as with a STOP.
+            if not old.latches:
+                self._stop_session(old, recv_ns)
+            if self.lockstep:  # no wall clock to wait for: the stop runs to rest now
+                self._run_to_rest(old, recv_ns)
+            else:
+                speed = float(np.rad2deg(np.abs(self._run_ref.qd).max()))
+                why = f"the arm stops from {speed:.1f} deg/s; a HELLO is taken once it holds"
+                self._refuse_hello(peer, hello.nonce, AckStatus.STOPPING, recv_ns, why)
+                return
         if old is not None:
             self._end_session(old, "replaced by a new session")
         s = _Session(id=secrets.randbits(64) or 1, peer=peer, t0_ns=recv_ns,
                      last_packet_ns=recv_ns, tick_flags=_ACTIVE)  # fmt: skip
-        # Whatever the arm was doing, the new session starts with a controlled stop, from the
-        # reference the physics last ran (the old session's planned ticks are dropped).
+        # The new session starts from the reference the physics last ran, at rest (the old
+        # session's planned ticks are dropped).
         self._plan_ref = self._run_ref._replace(motion=Motion.STOP)
         s.tick_flags = _ACTIVE | _MOTION_FLAG[self._run_ref.motion]
         self.session = s
         q = degrees(self._run_ref.q)
         self.events.line(
-            f"session {session_name(s.id)} opened by {peer_name(peer)} ({self.rate_hz:g} Hz, "
-            f"q = [{q}] deg)"
+            f"session {session_name(s.id)} opened by {peer_name(peer)} "
+            f"({rate_text(self.rate_hz)} Hz, q = [{q}] deg)"
         )
-        self._send_ack(peer, hello.nonce, AckStatus.OK, s)
+        self._remember(hello.nonce, peer, self._send_ack(peer, hello.nonce, AckStatus.OK, s), s.id)
+
+    def _remember(self, nonce: int, peer: tuple, ack: bytes, session: int) -> None:
+        """Remember the answer to a HELLO (the last :data:`NONCE_MEMORY`)."""
+        self._hellos[nonce] = _Answered(peer, ack, session)
+        if len(self._hellos) > NONCE_MEMORY:
+            self._hellos.popitem(last=False)
 
     def _refuse_hello(
         self, peer: tuple, nonce: int, status: AckStatus, recv_ns: int, why: str
     ) -> None:
-        self._send_ack(peer, nonce, status, None)
+        ack = self._send_ack(peer, nonce, status, None)
+        if status is not AckStatus.BAD_VERSION and status is not AckStatus.BAD_JOINTS:
+            self._remember(nonce, peer, ack, 0)  # those two are not HELLOs of this version
         self.events.burst(
             ("hello", peer_name(peer), status.name), recv_ns, status.name,
             lambda: f"HELLO from {peer_name(peer)} refused: {status.name} ({why})",
@@ -570,13 +611,16 @@ class LinkServer(UdpService):
             self._answer(s, seq, sp.header.t_ns, Refusal.LATCHED, NO_JOINT, recv_ns)
             if self.lockstep:
                 self._plan_empty(s, due + 1, recv_ns)
-        elif due < s.plan_next or not (self.lockstep or 0 <= due * p - arrived <= self._early_ns):
+        elif due < s.plan_next or (not self.lockstep and due * p < arrived):
             self.counters.late += 1
             s.n_late += 1
             return
         else:
             s.taken.add(seq)
-            reason, joint = self._check_content(sp)
+            if not self.lockstep and due * p - arrived > self.lead_ns:
+                reason, joint = Refusal.EARLY, NO_JOINT
+            else:
+                reason, joint = self._check_content(sp)
             if reason is not Refusal.NONE:
                 self._answer(s, seq, sp.header.t_ns, reason, joint, recv_ns, sp)
                 self._halt(s, _HALTED, s.plan_next, recv_ns)
@@ -598,22 +642,41 @@ class LinkServer(UdpService):
         seq = stop.header.seq
         s.taken.add(seq)
         if _STOPPED not in s.latches:
-            start = s.plan_next  # after every setpoint already planned
-            if not self.lockstep and s.base is not None:  # and those taken that come before it
-                arrived = recv_ns - s.t0_ns
-                latest = -(-(arrived + self.buffer_ns) // self.period_ns)
-                start = max(start, min(s.base[1] + seq - s.base[0], latest))
-            self._halt(s, _STOPPED, start, recv_ns)
-            self._plan_ready(s, recv_ns)
+            self._stop_session(s, recv_ns, seq)
             if self.lockstep:
-                hold_ticks = round(LOCKSTEP_HOLD_S * 1e9 / self.period_ns)
-                stop_s = segments.stop_time(np.array(self._plan_ref.qd), self.stop_deceleration)
-                stop_ticks = int(np.ceil(stop_s / self.robot.period))
-                self._plan_empty(s, s.plan_next + stop_ticks + hold_ticks, recv_ns)
-                self._run_planned(s)
+                self._run_to_rest(s, recv_ns, round(LOCKSTEP_HOLD_S * 1e9 / self.period_ns))
                 self._end_session(s, "STOP")
         self._answer(s, seq, stop.header.t_ns, Refusal.NONE, NO_JOINT, recv_ns)
         self._send_answers(s)
+
+    def _stop_session(self, s: _Session, recv_ns: int, seq: int | None = None) -> None:
+        """Latch STOPPED: the stop begins in the tick of STOP ``seq`` (None: at once), at the
+        latest in the first tick beyond the horizon when it arrived, and never in a tick
+        already planned; the setpoints taken for that tick or later are answered LATCHED."""
+        start = s.plan_next
+        if seq is not None and not self.lockstep and s.base is not None:
+            own = s.base[1] + seq - s.base[0]
+            start = max(start, min(own, self._horizon(s, recv_ns)))
+        self._halt(s, _STOPPED, start, recv_ns)
+        self._plan_ready(s, recv_ns)
+
+    def _run_to_rest(self, s: _Session, now_ns: int, hold_ticks: int = 0) -> None:
+        """Lock-step: plan and run the stop to rest now, then ``hold_ticks`` of hold."""
+        stop_s = segments.stop_time(np.array(self._plan_ref.qd), self.stop_deceleration)
+        end = s.plan_next + int(np.ceil(stop_s / self.robot.period)) + hold_ticks
+        self._plan_empty(s, end, now_ns)
+        while self._plan_ref.motion is not Motion.HOLD and s.plan_next < end + 10:  # rounding
+            self._plan_empty(s, s.plan_next + 1, now_ns)
+        self._run_planned(s)
+
+    def _horizon(self, s: _Session, t_ns: int) -> int:
+        """Real time: the first tick that begins at least the jitter buffer + one period after
+        monotonic time ``t_ns``; the ticks before it may be planned at ``t_ns``."""
+        return -(-(t_ns - s.t0_ns + self.buffer_ns + self.period_ns) // self.period_ns)
+
+    def _release_ns(self, tick: int) -> int:
+        """Session time [ns] from which ``tick`` lies within the horizon."""
+        return tick * self.period_ns - self.buffer_ns - self.period_ns + 1
 
     def _check_content(self, sp: Setpoint) -> tuple[Refusal, int]:
         """NaN, range of motion and V_max of one setpoint (the checks that need no context).
@@ -657,7 +720,11 @@ class LinkServer(UdpService):
         lim, line = self._limits, f"session {session_name(s.id)}: setpoint {seq} refused: "
         if refusal is Refusal.LATCHED:
             return line + "LATCHED (the session is stopped until a new HELLO)"
-        line += f"{refusal.name} on {joint_label(joint)}"
+        if refusal is Refusal.EARLY:
+            line += (f"EARLY (it arrived more than the lead, {self.lead_ns / 1e6:g} ms, before "
+                     "its tick)")  # fmt: skip
+        else:
+            line += f"{refusal.name} on {joint_label(joint)}"
         if sp is not None and refusal is Refusal.RANGE:
             lo, hi = np.rad2deg(lim.q_min[joint]), np.rad2deg(lim.q_max[joint])
             line += f" (q {np.rad2deg(sp.q[joint]):.2f} deg outside [{lo:.2f}, {hi:.2f}])"
@@ -680,8 +747,10 @@ class LinkServer(UdpService):
     # ----------------------------------------------------------- planning
 
     def _plan_ready(self, s: _Session, now_ns: int) -> None:
-        """Plan every tick whose setpoint has been taken, in order, from the next one to plan."""
-        while s.plan_next in s.pending:
+        """Plan every tick whose setpoint has been taken, in order, from the next one to plan,
+        up to the horizon at ``now_ns`` (real time)."""
+        limit = None if self.lockstep else self._horizon(s, now_ns)
+        while s.plan_next in s.pending and (limit is None or s.plan_next < limit):
             self._plan_tick(s, s.pending.pop(s.plan_next), now_ns)
 
     def _plan_empty(self, s: _Session, end: int, now_ns: int) -> None:
@@ -696,6 +765,10 @@ class LinkServer(UdpService):
         start = k * self.period_ns
         ref, lim, period = self._plan_ref, self._limits, self.robot.period
         latched = s.latched_at(k)
+        expired = s.plan_valid_ns is not None and start - s.plan_valid_ns > self.watchdog_ns
+        if not latched and expired:  # a setpoint due in this tick does not rescue it
+            self._trip_watchdog(s, k, now_ns)
+            latched = s.latched_at(k)
         motion, applied = ref.motion, 0
         if target is not None:
             seq, sp = target
@@ -719,10 +792,6 @@ class LinkServer(UdpService):
         if applied:
             self._plan_ref = _Reference(*end, motion)
         else:
-            expired = s.plan_valid_ns is not None and start - s.plan_valid_ns > self.watchdog_ns
-            if not latched and expired:
-                self._trip_watchdog(s, k, now_ns)
-                latched = s.latched_at(k)
             q0, v0, tau = np.array(ref.q), np.array(ref.qd), self.robot.tau
             coasting = not latched and ref.motion in (Motion.TRACK, Motion.COAST)
             if not coasting and not any(ref.qd):  # a hold: it ends where it starts
@@ -853,19 +922,27 @@ class LinkServer(UdpService):
                 flags |= 1 << (SATURATED_SHIFT + j)
         return flags
 
-    def _send(self, packet: Ack | State, peer: tuple) -> None:
-        with contextlib.suppress(OSError):  # the peer is gone; the watchdog stops the arm
-            self._sock.sendto(encode(packet, self._key), peer)
+    def _send(self, packet: Ack | State, peer: tuple) -> bytes:
+        data = encode(packet, self._key)
+        self._send_bytes(data, peer)
+        return data
 
-    def _send_ack(self, peer: tuple, nonce: int, status: AckStatus, s: _Session | None) -> None:
+    def _send_bytes(self, data: bytes, peer: tuple) -> None:
+        with contextlib.suppress(OSError):  # the peer is gone; the watchdog stops the arm
+            self._sock.sendto(data, peer)
+
+    def _send_ack(self, peer: tuple, nonce: int, status: AckStatus, s: _Session | None) -> bytes:
+        """Send an ACK; its bytes. Its q is where the reference is (at rest when OK), clipped
+        into the range of motion: a valid setpoint."""
         flags = AckFlag.LOCKSTEP if self.lockstep else AckFlag(0)
         lim = self._limits
         header = Header(PacketType.ACK, 0 if s is None else s.id, ACK_SEQ, time.monotonic_ns())
+        q = np.clip(self._run_ref.q, lim.q_min, lim.q_max)
         ack = Ack(header, nonce, self.rate_hz, status, int(flags), self.watchdog_ns,
-                  self.buffer_ns, vector(self.robot.last.q), vector(lim.q_min), vector(lim.q_max),
+                  self.buffer_ns, vector(q), vector(lim.q_min), vector(lim.q_max),
                   vector(lim.v_max), vector(self.stop_deceleration), ROM_ATOL, LIMIT_RTOL,
-                  self.counters.wire())  # fmt: skip
-        self._send(ack, peer)
+                  self.counters.wire(), self.lead_ns)  # fmt: skip
+        return self._send(ack, peer)
 
     def _send_answers(self, s: _Session) -> None:
         """One REPLY state per decision recorded since the last call."""
