@@ -278,6 +278,7 @@ def ping(address: str, key_file: str | None, rate: float, timeout_s: float) -> N
                                                           strict=True))  # fmt: skip
     counters = ", ".join(f"{k} {v}" for k, v in zip(COUNTER_NAMES, ack.counters, strict=True))
     click.echo(f"robot at {address}: {ack.rate_hz:g} Hz, {mode}, watchdog "
-               f"{ack.watchdog_ns / 1e6:g} ms, buffer {ack.buffer_ns / 1e6:g} ms; "
+               f"{ack.watchdog_ns / 1e6:g} ms, buffer {ack.buffer_ns / 1e6:g} ms, lead "
+               f"{ack.lead_ns / 1e6:g} ms; "
                f"q = [{deg(ack.q)}] deg; range [{ranges}] deg; V_max [{deg(ack.v_max, 1)}] deg/s; "
                f"{counters}")  # fmt: skip

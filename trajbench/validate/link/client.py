@@ -643,15 +643,14 @@ def _send_all(
     """Send every setpoint at its deadline; the send times and deadlines [ns], shape (S,)."""
     n = stream.q.shape[0]
     sends = np.zeros(n, dtype=np.int64)
-    deadlines = time.monotonic_ns() + p_ns + np.arange(n, dtype=np.int64) * p_ns
+    t0 = time.monotonic_ns() + p_ns
+    deadlines = t0 + np.arange(n, dtype=np.int64) * p_ns
     silence_ns = round(link.timeout_s * 1e9)
     last_heard = time.monotonic_ns()
     for k in range(n):
         before = len(received)
         _wait_until(link, int(deadlines[k]), received)
         _, sends[k] = link.send_setpoint(stream.q[k], stream.qd[k])
-        if k == 0:  # the robot's schedule starts from this one's arrival: so does the client's
-            deadlines += sends[0] - deadlines[0]
         if len(received) > before:
             last_heard = received[-1][0]
         elif sends[k] - last_heard > silence_ns:
