@@ -16,6 +16,7 @@ from trajbench import registry
 from trajbench.bounds import DT_MIN_S, MAX_KEYPOINTS, MAX_PLAN_SAMPLES, MAX_SEEDS
 from trajbench.cli import main
 from trajbench.errors import InputError
+from trajbench.experiment import resolve_planners
 from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.planners.toppra_timing import ToppraSettings
 from trajbench.store import ResultsStore
@@ -121,9 +122,13 @@ def test_stored_settings_read_back_as_the_object_that_planned(tmp_path: Path) ->
         assert settings["toppra"] == ToppraSettings(hold_duration=True)
         assert type(settings["toppra"]) is ToppraSettings
         assert dataclasses.asdict(settings["quintic"])["velocity_rule"] == "zero"
-        assert store.experiment_config(eid).planners == ("quintic", "toppra", "spline")
+        config = store.experiment_config(eid)
+        assert config.planners == ("quintic", "toppra", "spline")
+        planned = {run.spec.name: run.settings for run in resolve_planners(config)}
+        for run in runs.itertuples():  # every run: the very object that planned it
+            assert store.run_settings(int(run.id)) == planned[run.planner], run.planner
         limits = store.limits(eid)
-        assert limits.to_dict() == store.experiment_config(eid).limits.to_dict()
+        assert limits.to_dict() == config.limits.to_dict()
 
 
 def test_the_training_profile_stored_is_the_one_that_trained(tmp_path: Path) -> None:
