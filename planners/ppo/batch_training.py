@@ -26,7 +26,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import cast
 
 import numpy as np
 import torch as th
@@ -45,6 +45,7 @@ from trajbench.planners.ppo.policy import (
     gaussian_log_prob,
 )
 from trajbench.planners.ppo.reward import ACTION_DIM, RewardFactory
+from trajbench.planners.ppo.stacked import StackedUpdate, stack_key
 from trajbench.planners.ppo.training import (
     SeedRun,
     TrainedPolicy,
@@ -98,7 +99,7 @@ class _Learner:
     schedule: EpisodeStepDecay
     monitor: TrainingMonitor
     noise: np.random.Generator
-    shuffle_state: Any  # NumPy's global RandomState, for SB3's minibatch shuffles
+    shuffle: np.random.RandomState  # the state SB3 shuffles minibatches with (NumPy's global)
     obs: NDArray
     curve: list[float] = field(default_factory=list)  # return of every finished episode
     episodes_before: int = 0  # episodes finished before the latest rollout
@@ -113,14 +114,15 @@ class _Learner:
     @classmethod
     def build(cls, problem: TrajectoryCorrectionEnv, config: PPOConfig, seed: int) -> _Learner:
         model, schedule = build_model(problem, config, seed)  # seeds NumPy's global state
-        shuffle_state = np.random.get_state()  # noqa: NPY002 - SB3 shuffles with it
+        shuffle = np.random.RandomState()  # SB3 shuffles minibatches with the global state
+        shuffle.set_state(np.random.get_state())  # noqa: NPY002
         p = config.ppo
         monitor = TrainingMonitor.for_settings(schedule, config, ACTION_DIM)
         monitor.init_callback(model)
         total = p.episodes * p.n_steps
         model._setup_learn(total_timesteps=total)  # logger, counters (the env is never stepped)
         noise = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(NOISE_STREAM,)))
-        return cls(problem, config, seed, model, schedule, monitor, noise, shuffle_state,
+        return cls(problem, config, seed, model, schedule, monitor, noise, shuffle,
                    problem.grid_observations)  # fmt: skip
 
 
@@ -264,16 +266,75 @@ def _update(learner: _Learner, total_timesteps: int) -> None:
     """Stable-baselines3's PPO update on the learner's buffer, with its own NumPy state."""
     begin = time.perf_counter()
     model = learner.model
-    learner.schedule.episodes = learner.episodes_before  # Algorithm 1: decay after the update
-    model._update_current_progress_remaining(model.num_timesteps, total_timesteps)
+    _progress(learner, total_timesteps)
     outer = np.random.get_state()  # noqa: NPY002 - the state SB3 shuffles with
-    np.random.set_state(learner.shuffle_state)  # noqa: NPY002
+    np.random.set_state(learner.shuffle.get_state())  # noqa: NPY002
     try:
         model.train()
     finally:
-        learner.shuffle_state = np.random.get_state()  # noqa: NPY002
+        learner.shuffle.set_state(np.random.get_state())  # noqa: NPY002
         np.random.set_state(outer)  # noqa: NPY002
     learner.seconds += time.perf_counter() - begin
+
+
+def _progress(learner: _Learner, total_timesteps: int) -> None:
+    """The schedules' inputs before an update: the episodes before the rollout (Algorithm 1:
+    decay after the update) and SB3's progress."""
+    learner.schedule.episodes = learner.episodes_before
+    learner.model._update_current_progress_remaining(learner.model.num_timesteps, total_timesteps)
+
+
+def _update_stacked(learners: list[_Learner], stack: StackedUpdate, total_timesteps: int) -> None:
+    """The PPO update of ``learners`` (the models of ``stack``, in order) as one stacked step,
+    each minibatch order drawn from the learner's own NumPy state as ``RolloutBuffer.get``
+    draws it."""
+    begin = time.perf_counter()
+    orders = []
+    for learner in learners:
+        _progress(learner, total_timesteps)
+        model = learner.model
+        n = model.rollout_buffer.buffer_size * model.rollout_buffer.n_envs
+        orders.append([learner.shuffle.permutation(n) for _ in range(model.n_epochs)])
+    stack.train(orders)
+    share = (time.perf_counter() - begin) / len(learners)
+    for learner in learners:
+        learner.seconds += share
+
+
+class _Updates:
+    """The PPO updates of the lockstep loop: stacked steps over the learners that can share
+    one (``ppo.stacked_update`` and the same :func:`stack_key`), ``PPO.train`` for the rest.
+
+    A stack is rebuilt when the set of learners still training changes.
+    """
+
+    def __init__(self) -> None:
+        self.stacks: dict[tuple[int, ...], StackedUpdate] = {}
+
+    def run(self, learners: list[_Learner], total_timesteps: int) -> None:
+        """One update of every learner that is not done."""
+        groups: dict[object, list[int]] = {}
+        for c, learner in enumerate(learners):
+            if learner.done:
+                continue
+            key = stack_key(learner.model) if learner.config.ppo.stacked_update else None
+            if key is None:
+                _update(learner, total_timesteps)
+            else:
+                groups.setdefault(key, []).append(c)
+        wanted = {tuple(members) for members in groups.values()}
+        for members in [m for m in self.stacks if m not in wanted]:
+            self.stacks.pop(members).release()
+        for members in wanted:
+            if members not in self.stacks:
+                self.stacks[members] = StackedUpdate([learners[c].model for c in members])
+            _update_stacked([learners[c] for c in members], self.stacks[members], total_timesteps)
+
+    def release(self) -> None:
+        """Every model back on its own parameters."""
+        for stack in self.stacks.values():
+            stack.release()
+        self.stacks.clear()
 
 
 def _train_lockstep(
@@ -295,15 +356,17 @@ def _train_lockstep(
     p = jobs[0].config.ppo
     env = BatchedCorrectionEnv([lr.problem for lr in learners], [lr.seed for lr in learners])
     total = p.episodes * max(lr.problem.episode_length for lr in learners)
-    while not all(lr.done for lr in learners):
-        _collect(learners, env, p.n_steps)
-        for learner in learners:
-            if learner.done:
-                continue
-            _update(learner, total)  # every full rollout, the one that ends the budget too
-            if len(learner.curve) >= p.episodes:
-                learner.done = True
-                del learner.curve[p.episodes :]
+    updates = _Updates()
+    try:
+        while not all(lr.done for lr in learners):
+            _collect(learners, env, p.n_steps)
+            updates.run(learners, total)  # every full rollout, the one that ends the budget too
+            for learner in learners:
+                if not learner.done and len(learner.curve) >= p.episodes:
+                    learner.done = True
+                    del learner.curve[p.episodes :]
+    finally:
+        updates.release()
     returns = evaluation_returns([lr.problem for lr in learners], [lr.model for lr in learners])
     runs: list[list[SeedRun]] = [[] for _ in jobs]
     for j, learner, eval_return in zip(owner, learners, returns, strict=True):

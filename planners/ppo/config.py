@@ -280,6 +280,9 @@ class PPOHyperparameters:
             training grid, one NumPy call for the rewards) or ``"stepwise"`` (stable-baselines3's
             own rollout loop, one environment step and one network call per interaction).
         fused_adam: use Adam's fused CPU kernel (the same update rule in fewer kernel calls).
+        stacked_update: in the batched loop, the seeds' PPO updates as one step over stacked
+            networks (``stacked.py``: stable-baselines3's ``PPO.train`` rule, batched matrix
+            products); False: ``PPO.train`` of each seed in turn.
     """
 
     net_arch: tuple[int, ...] = (256, 256)
@@ -303,6 +306,7 @@ class PPOHyperparameters:
     seeds: int = 3
     loop: str = "batched"
     fused_adam: bool = False
+    stacked_update: bool = True
 
     def __post_init__(self) -> None:
         if self.loop not in LOOPS:
