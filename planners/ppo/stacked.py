@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -35,6 +36,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance
 from torch import nn
+from torch.optim.adam import adam
 
 from trajbench.planners.ppo.policy import (
     StateDependentStdPolicy,
@@ -76,6 +78,26 @@ class UpdateStats:
     grad_norm: float
 
 
+class _StackedLinear(th.autograd.Function):
+    """y = x·Wᵀ + b for every seed at once, x (S, n, in), W (S, out, in), b (S, out).
+
+    Autograd's own backward of ``baddbmm(b, x, Wᵀ)`` computes the weight's gradient as xᵀ·g in
+    the transposed layout and copies it into W's; this one computes gᵀ·x in W's layout, and no
+    input gradient where none is needed (the states).
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
+        ctx.save_for_backward(x, weight)
+        return th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, th.Tensor, th.Tensor]:
+        x, weight = ctx.saved_tensors
+        grad_x = th.bmm(grad, weight) if ctx.needs_input_grad[0] else None
+        return grad_x, th.bmm(grad.transpose(1, 2), x), grad.sum(1)
+
+
 def _layers(sequential: nn.Module) -> tuple[list[nn.Linear], type[nn.Module] | None]:
     """The Linear layers of an SB3 MLP (Linear, activation, ...) and its activation type."""
     linears: list[nn.Linear] = []
@@ -108,7 +130,13 @@ def stack_key(model: PPO) -> tuple[object, ...] | None:
         return None
     if model.clip_range_vf is not None or model.target_kl is not None:
         return None
-    if not isinstance(policy.optimizer, th.optim.Adam):
+    optimizer = policy.optimizer
+    if not isinstance(optimizer, th.optim.Adam) or len(optimizer.param_groups) != 1:
+        return None
+    group = optimizer.param_groups[0]
+    if group["amsgrad"] or group["differentiable"] or group["capturable"]:
+        return None
+    if [id(p) for p in group["params"]] != [id(p) for p in policy.parameters()]:
         return None
     try:
         pi, act_pi = _layers(policy.mlp_extractor.policy_net)
@@ -149,6 +177,17 @@ class StackedUpdate:
                 ps[name].data = stacked.detach()[s]  # the model's parameter: a view of the stack
         self._order = names
         self._seed_params = [[ps[n] for n in names] for ps in per_seed]
+        # Each seed's Adam moments: views of stacked moments, in its own optimizer's state.
+        pairs = zip(self._policies, self._seed_params, strict=True)
+        self._states = [[_adam_state(p.optimizer, q) for q in params] for p, params in pairs]
+        self.moments: dict[str, list[th.Tensor]] = {}
+        for i, name in enumerate(names):
+            self.moments[name] = []
+            for moment in ("exp_avg", "exp_avg_sq"):
+                stacked = th.stack([states[i][moment] for states in self._states])
+                self.moments[name].append(stacked)
+                for s, states in enumerate(self._states):
+                    states[i][moment] = stacked[s]
         prefix = {id(m): n for n, m in first.named_modules()}
         pi, activation = _layers(first.mlp_extractor.policy_net)
         vf, _ = _layers(first.mlp_extractor.value_net)
@@ -162,7 +201,7 @@ class StackedUpdate:
     def _linear(self, name: str, x: th.Tensor) -> th.Tensor:
         """All seeds' layer ``name`` on x (S, n, in) -> (S, n, out)."""
         weight, bias = self.params[f"{name}.weight"], self.params[f"{name}.bias"]
-        return th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+        return cast(th.Tensor, _StackedLinear.apply(x, weight, bias))
 
     def _mlp(self, names: list[str], x: th.Tensor) -> th.Tensor:
         for name in names:
@@ -233,14 +272,33 @@ class StackedUpdate:
         return total
 
     def _step(self) -> None:
-        """Each seed's own optimizer on its gradient (views of the stacked gradients)."""
-        for s, params in enumerate(self._seed_params):
-            for name, p in zip(self._order, params, strict=True):
-                grad = self.params[name].grad
-                p.grad = None if grad is None else grad[s]
-            self._policies[s].optimizer.step()
+        """Each seed's Adam step (its optimizer's settings, learning rate and state).
+
+        When the seeds agree on the settings, the learning rate and the step count (the usual
+        case), one call of torch's Adam runs on the stacked tensors; else one call per seed."""
+        groups = [p.optimizer.param_groups[0] for p in self._policies]
+        steps = [states[0]["step"] for states in self._states]
+        settings = {tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}
+        with th.no_grad():
+            if len(settings) == 1 and len({float(t) for t in steps}) == 1:
+                names = self._order
+                mine = [states["step"] for states in self._states[0]]
+                _adam(groups[0], [self.params[n] for n in names],
+                      [self._grad(n) for n in names], [self.moments[n][0] for n in names],
+                      [self.moments[n][1] for n in names], mine)  # fmt: skip
+                for states in self._states[1:]:
+                    th._foreach_copy_([st["step"] for st in states], mine)
+            else:
+                for s, (group, states) in enumerate(zip(groups, self._states, strict=True)):
+                    _adam(group, self._seed_params[s], [self._grad(n)[s] for n in self._order],
+                          [st["exp_avg"] for st in states], [st["exp_avg_sq"] for st in states],
+                          [st["step"] for st in states])  # fmt: skip
         for name in self._order:
             self.params[name].grad = None
+
+    def _grad(self, name: str) -> th.Tensor:
+        grad = self.params[name].grad
+        return th.zeros_like(self.params[name]) if grad is None else grad
 
     def train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         """One PPO update of every model on its ``rollout_buffer`` (``PPO.train``'s rule).
@@ -258,19 +316,26 @@ class StackedUpdate:
         """
         if self._released:
             raise RuntimeError("the stacked update was released")
+        fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
+        th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
+        try:
+            return self._train(permutations)
+        finally:
+            th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
+
+    def _train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         models = self.models
         first = models[0]
         buffers = [m.rollout_buffer for m in models]
         n = buffers[0].buffer_size * buffers[0].n_envs
 
-        def stacked(name: str) -> th.Tensor:
-            arrays = [getattr(b, name).reshape(n, *getattr(b, name).shape[2:]) for b in buffers]
-            return th.as_tensor(np.stack(arrays))
+        def stacked(name: str, *shape: int) -> th.Tensor:
+            # (n_steps, 1, ...) as collected, or (n_steps, ...) after a RolloutBuffer.get
+            return th.as_tensor(np.stack([getattr(b, name).reshape(n, *shape) for b in buffers]))
 
-        obs, actions = stacked("observations"), stacked("actions")
-        old_log_prob = stacked("log_probs").reshape(self.size, n)
-        advantages = stacked("advantages").reshape(self.size, n)
-        returns = stacked("returns").reshape(self.size, n)
+        obs, actions = stacked("observations", -1), stacked("actions", -1)
+        old_log_prob, advantages = stacked("log_probs"), stacked("advantages")
+        returns = stacked("returns")
         clip_range = []
         for m in models:
             m.policy.set_training_mode(True)
@@ -329,9 +394,11 @@ class StackedUpdate:
         """Give every model's parameters their own storage again (the stack is unusable after)."""
         if self._released:
             return
-        for params in self._seed_params:
-            for p in params:
+        for params, states in zip(self._seed_params, self._states, strict=True):
+            for p, state in zip(params, states, strict=True):
                 p.data = p.data.clone()
+                for key in ("exp_avg", "exp_avg_sq"):
+                    state[key] = state[key].clone()
         self._released = True
 
 
@@ -358,3 +425,37 @@ def _log(model: PPO, stats: UpdateStats, buffer: object, clip_range: float) -> N
     record("train/std", th.exp(model.policy.log_std).mean().item())  # type: ignore[operator]
     record("train/n_updates", model._n_updates, exclude="tensorboard")
     record("train/clip_range", clip_range)
+
+
+_ADAM_SETTINGS = ("lr", "betas", "eps", "weight_decay", "maximize", "foreach", "fused",
+                  "decoupled_weight_decay")  # fmt: skip
+"""The Adam settings of a parameter group that one call must share."""
+
+
+def _adam_state(optimizer: th.optim.Optimizer, param: th.Tensor) -> dict[str, th.Tensor]:
+    """The Adam state of ``param``, created as ``Adam`` creates it on its first step."""
+    state = optimizer.state[param]
+    if not state:
+        fused = optimizer.param_groups[0]["fused"]
+        state["step"] = th.zeros((), dtype=th.float32) if fused else th.tensor(0.0)
+        state["exp_avg"] = th.zeros_like(param, memory_format=th.preserve_format)
+        state["exp_avg_sq"] = th.zeros_like(param, memory_format=th.preserve_format)
+    return cast(dict[str, th.Tensor], state)
+
+
+def _adam(
+    group: dict[str, Any],
+    params: list[th.Tensor],
+    grads: list[th.Tensor],
+    exp_avgs: list[th.Tensor],
+    exp_avg_sqs: list[th.Tensor],
+    steps: list[th.Tensor],
+) -> None:
+    """One Adam step as ``Adam.step`` takes it (``torch.optim.adam.adam``), with the settings
+    of the parameter group ``group``."""
+    beta1, beta2 = group["betas"]
+    adam(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, has_complex=False,
+         beta1=beta1, beta2=beta2, lr=group["lr"], weight_decay=group["weight_decay"],
+         eps=group["eps"], maximize=group["maximize"], foreach=group["foreach"],
+         capturable=False, differentiable=False, fused=group["fused"],
+         decoupled_weight_decay=group["decoupled_weight_decay"])  # fmt: skip

@@ -129,7 +129,43 @@ def policy_trajectory(
     tau = grid / reference.duration
     obs = reference.observations(tau, config.env.include_velocity)
     _, q = apply_action(reference, tau, policy_actions(model, obs), config.env)
-    return Trajectory(dt, q)
+    return Trajectory(dt, velocity_projection(q, dt, reference.limits.v_max))
+
+
+def velocity_projection(q: NDArray, dt: float, v_max: NDArray) -> NDArray:
+    """The samples ``q`` with every step |q[i+1] − q[i]| ≤ V_max·dt: V_max by construction.
+
+    Algorithm 1 clips the time and the angles, not the speed; eq. 10 only penalises speeds above
+    V_max in training, so the deterministic policy can still exceed it. This final projection
+    changes a joint only where one of its steps is too long. It clips the steps once forward
+    from the first sample (the joint lags behind the plan and catches up) and once backward from
+    the last (it leads), and takes the mean of the two, which also keeps every step within the
+    bound (the set is convex), splits the change before and after the fast stretch, and stays
+    within the range the joint's samples span. Then every central difference, the velocity the
+    checks take, is at most V_max.
+
+    Args:
+        q: joint angles [rad], shape (N, 4).
+        dt: sample period [s].
+        v_max: velocity limit per joint [rad/s], shape (4,).
+
+    Returns:
+        The projected angles [rad], shape (N, 4); ``q`` itself when no step is too long.
+    """
+    step = np.asarray(v_max, dtype=float) * dt
+    fast = np.abs(np.diff(q, axis=0)) > step
+    if not fast.any():
+        return q
+    out = np.array(q, dtype=float)
+    for j in np.flatnonzero(fast.any(axis=0)):
+        forward, backward = np.empty(len(q)), np.empty(len(q))
+        forward[0], backward[-1] = q[0, j], q[-1, j]
+        for i in range(1, len(q)):
+            forward[i] = forward[i - 1] + np.clip(q[i, j] - forward[i - 1], -step[j], step[j])
+            k = len(q) - 1 - i
+            backward[k] = backward[k + 1] + np.clip(q[k, j] - backward[k + 1], -step[j], step[j])
+        out[:, j] = 0.5 * (forward + backward)
+    return out
 
 
 def ordered_problem(env: TrajectoryCorrectionEnv) -> TrajectoryCorrectionEnv:

@@ -37,7 +37,8 @@ ENT_COEF = (0.01, 0.05, 0.0)
 MAX_GRAD_NORM = (0.5, 1e-3, 1e6)
 """Each seed its own gradient clip: SB3's 0.5, one that always binds, one that never does."""
 EPISODES = (0, 200, 400)
-"""Each seed its own learning rate (episodes before the update: 0, 1 and 2 decays)."""
+"""Each seed its own learning rate (episodes before the update: 0, 1 and 2 decays): one Adam
+call per seed; with one learning rate, one call on the stacked tensors."""
 
 BUFFER_FIELDS = ("observations", "actions", "rewards", "episode_starts", "values", "log_probs",
                  "advantages", "returns")  # fmt: skip
@@ -56,16 +57,17 @@ def _group(limits, sampling: str) -> tuple[list[_Learner], BatchedCorrectionEnv]
     return learners, BatchedCorrectionEnv([problem] * len(SEEDS), list(SEEDS))
 
 
-def _per_seed_settings(learners: list[_Learner]) -> None:
-    for learner, ent, norm, episodes in zip(learners, ENT_COEF, MAX_GRAD_NORM, EPISODES,
+def _per_seed_settings(learners: list[_Learner], episodes_before=EPISODES) -> None:
+    for learner, ent, norm, episodes in zip(learners, ENT_COEF, MAX_GRAD_NORM, episodes_before,
                                             strict=True):  # fmt: skip
         learner.model.ent_coef = ent
         learner.model.max_grad_norm = norm
         learner.episodes_before = episodes
 
 
+@pytest.mark.parametrize("episodes", [EPISODES, (0, 0, 0)], ids=["own-lr", "one-lr"])
 @pytest.mark.parametrize("sampling", ["continuous", "random"], ids=["t~U(0,1)", "grid-t"])
-def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling) -> None:
+def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling, episodes) -> None:
     with deterministic_torch():
         plain, plain_env = _group(profile_limits, sampling)
         stacked, stacked_env = _group(profile_limits, sampling)
@@ -78,8 +80,8 @@ def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling) -> 
             for a, b in zip(plain, stacked, strict=True):  # the same rollout for both
                 for name in BUFFER_FIELDS:
                     getattr(b.model.rollout_buffer, name)[:] = getattr(a.model.rollout_buffer, name)
-            _per_seed_settings(plain)
-            _per_seed_settings(stacked)
+            _per_seed_settings(plain, episodes)
+            _per_seed_settings(stacked, episodes)
             for learner in plain:
                 _update(learner, total)
             _update_stacked(stacked, stack, total)
@@ -87,7 +89,9 @@ def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling) -> 
                 where = f"update {update}, seed {SEEDS[s]}"
                 want, got = a.model.logger.name_to_value, b.model.logger.name_to_value
                 for key in LOGGED:
-                    assert_allclose(got[key], want[key], rtol=TOL, atol=TOL, err_msg=f"{where}: {key}")
+                    assert_allclose(
+                        got[key], want[key], rtol=TOL, atol=TOL, err_msg=f"{where}: {key}"
+                    )
                 clipped += want["train/clip_fraction"]
                 assert a.model._n_updates == b.model._n_updates == (update + 1) * 2
                 pa, pb = dict(a.model.policy.named_parameters()), b.model.policy.named_parameters()
@@ -106,7 +110,7 @@ def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling) -> 
         stack.release()
     assert clipped > 0, "the ratio clip binds in some minibatch"
     lrs = {a.model.policy.optimizer.param_groups[0]["lr"] for a in plain}
-    assert len(lrs) == len(SEEDS), "each seed its own learning rate"
+    assert len(lrs) == len(set(episodes)), "each seed its own learning rate, or one for all"
 
 
 def test_gradient_clipping_is_per_seed(profile_limits) -> None:
@@ -114,7 +118,7 @@ def test_gradient_clipping_is_per_seed(profile_limits) -> None:
     whose clip never binds equals that seed's step alone."""
     with deterministic_torch():
         together, env = _group(profile_limits, "continuous")
-        alone, alone_env = _group(profile_limits, "continuous")
+        alone, _ = _group(profile_limits, "continuous")
         alone = alone[2:]
         _collect(together, env, 32)
         _collect(alone, BatchedCorrectionEnv([alone[0].problem], [SEEDS[2]]), 32)
