@@ -16,6 +16,10 @@
 1's networks, forward, backward and Adam, in plain torch on one thread, times its gradient
 steps, for minibatches of 62 distinct states (t drawn from the grid) and 128 (t ~ U(0, 1)).
 
+``stacked`` trains one trial of the ``paper`` profile with the stacked update and with today's
+per-seed ``PPO.train``, and times the floor at the same sizes, interleaved in one process, and
+prints the ratios of each round (targets: stacked at most 1.2x the floor, 0.5x today's loop).
+
 ``full-run`` prints the wall time of ``trajbench run --planners ppo --profile paper`` over every
 trial of the dataset with 2 workers, and the peak memory of its processes.
 
@@ -41,6 +45,7 @@ Usage::
     taskset -c 1 python benchmarks/ppo.py targets --trials 5 --epochs 2,3,10 --reference-seed 1
     python benchmarks/ppo.py full-run
     taskset -c 1 python benchmarks/ppo.py floor
+    taskset -c 1 python benchmarks/ppo.py stacked --rounds 2
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
     taskset -c 1 python benchmarks/ppo.py variants --profile quick --trials 6
@@ -731,6 +736,106 @@ def arithmetic_floor(args: argparse.Namespace) -> None:
     print(f"at end: {load_note()}")
 
 
+def _floor_seconds(config: PPOConfig, rows: int, seed: int) -> float:
+    """Wall time [s] of the profile's gradient steps in plain torch (:func:`arithmetic_floor`'s
+    loop: one seed's actor and critic, forward, backward, fused Adam, one thread, no SB3), all
+    steps of all seeds, with torch's filling of uninitialised memory off (the arithmetic
+    alone)."""
+    import torch as th
+
+    p = config.ppo
+    steps = p.episodes * p.n_epochs * -(-p.n_steps // p.batch_size)
+    activation = {"relu": th.nn.ReLU, "tanh": th.nn.Tanh}[p.activation]
+    state = 1 + N_JOINTS
+
+    def mlp(width_in: int, width_out: int) -> th.nn.Sequential:
+        layers: list[th.nn.Module] = []
+        for width in p.net_arch:
+            layers += [th.nn.Linear(width_in, width), activation()]
+            width_in = width
+        return th.nn.Sequential(*layers, th.nn.Linear(width_in, width_out))
+
+    fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
+    th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
+    try:
+        start = time.perf_counter()
+        for k in range(p.seeds):
+            gen = th.Generator().manual_seed(seed + k)
+            actor, critic = mlp(state, 2 * ACTION_DIM), mlp(state, 1)
+            x = th.rand(rows, state, generator=gen)
+            target = th.rand(rows, 2 * ACTION_DIM + 1, generator=gen)
+            params = [*actor.parameters(), *critic.parameters()]
+            optimiser = th.optim.Adam(params, lr=p.learning_rate, fused=True)
+            for _ in range(steps):
+                loss = ((th.cat([actor(x), critic(x)], dim=1) - target) ** 2).mean()
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+        return time.perf_counter() - start
+    finally:
+        th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
+
+
+def stacked_speed(args: argparse.Namespace) -> None:
+    """The stacked update against today's batched loop and the arithmetic floor (``stacked``).
+
+    In this one process, interleaved round by round: one trial of the ``paper`` profile (all
+    seeds) trained by the batched loop with the stacked step, by the batched loop with
+    stable-baselines3's ``PPO.train`` per seed (today's loop), and the floor
+    (:func:`_floor_seconds` at the profile's sizes: ``n_steps`` distinct states per minibatch,
+    as under Algorithm 1's t ~ U(0, 1)). Prints each time, the ratios within each round, the
+    load and the busiest other processes, and whether each loop gave the same plan in every
+    round and how far the two loops' plans are apart. Wall time and this process's CPU time
+    are both printed: on a loaded machine the CPU time (one torch thread) is the steadier.
+    """
+    limits = load_profile().limits
+    series = load_dataset(args.dataset)[args.trial_index]
+    keypoints = prepare_trial(series, limits).keypoints
+    config = make_config(args.profile)
+    today = replace(config, ppo=replace(config.ppo, stacked_update=False))
+    seed = int(task_rng(args.seed, keypoints.source, PLANNER).integers(SEED_BOUND))
+    p = config.ppo
+    print(f"stacked: {keypoints.source}, profile {args.profile} ({p.seeds} seeds x {p.episodes} "
+          f"updates x {p.n_epochs} epochs, net {p.net_arch}), {args.rounds} round(s); affinity "
+          f"{sorted(os.sched_getaffinity(0))}; one torch thread")  # fmt: skip
+    print(f"at start: {load_note()}; other processes: {other_processes()}")
+    with deterministic_torch():  # the one-off import, outside the timings
+        pass
+    plans: dict[str, list[np.ndarray]] = {"stacked": [], "today": []}
+    rows: list[dict[str, tuple[float, float]]] = []
+    for r in range(args.rounds):
+        row: dict[str, tuple[float, float]] = {}
+        for name, cfg in (("stacked", config), ("today", today), ("floor", None)):
+            start, cpu = time.perf_counter(), time.process_time()
+            if cfg is None:
+                with deterministic_torch():
+                    _floor_seconds(config, p.n_steps, args.seed)
+            else:
+                trained = train(keypoints, limits, config=cfg, seed=seed)
+            row[name] = (time.perf_counter() - start, time.process_time() - cpu)
+            if cfg is not None:
+                plans[name].append(trained.trajectory(args.dt).q)
+            print(f"  round {r + 1}: {name:<8} wall {row[name][0]:6.1f} s, CPU {row[name][1]:6.1f} "
+                  f"s  {load_note()}", flush=True)  # fmt: skip
+        rows.append(row)
+        for k, what in enumerate(("wall", "CPU")):
+            stacked, now, floor = (row[n][k] for n in ("stacked", "today", "floor"))
+            print(f"  round {r + 1}, {what} time: stacked / floor {stacked / floor:.2f} (target "
+                  f"<= 1.2), stacked / today {stacked / now:.2f} (target <= 0.5), today / "
+                  f"floor {now / floor:.2f}")  # fmt: skip
+        print(f"  other processes: {other_processes()}")
+    same = {k: all(np.array_equal(v[0], q) for q in v) for k, v in plans.items()}
+    apart = float(np.abs(plans["stacked"][0] - plans["today"][0]).max())
+    print(f"same plan in every round: stacked {same['stacked']}, today {same['today']}; "
+          f"largest difference between the two loops' plans {apart:.2e} rad")  # fmt: skip
+    for k, what in enumerate(("wall", "CPU")):
+        med = {n: float(np.median([row[n][k] for row in rows])) for n in ("stacked", "today",
+                                                                          "floor")}  # fmt: skip
+        print(f"median {what} time: stacked {med['stacked']:.1f} s, today {med['today']:.1f} s, "
+              f"floor {med['floor']:.1f} s")  # fmt: skip
+    print(f"at end: {load_note()}")
+
+
 def main() -> None:
     """Parse the command line and run one benchmark."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -791,6 +896,11 @@ def main() -> None:
     fl.add_argument("--rows", default="62,128", help="states per minibatch (distinct states)")
     fl.add_argument("--repeats", type=int, default=1000)
 
+    st = sub.add_parser("stacked", parents=[common], help="stacked update vs today vs floor")
+    st.add_argument("--profile", choices=["quick", "paper"], default="paper")
+    st.add_argument("--trial-index", type=int, default=0, help="the trial (ADL001/DL1 first)")
+    st.add_argument("--rounds", type=int, default=1)
+
     lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)
     lk.add_argument("--indices", required=True)
     lk.add_argument("--profile", required=True)
@@ -805,7 +915,7 @@ def main() -> None:
     args = parser.parse_args()
     commands = {"quality": quality, "targets": targets, "full-run": full_run,
                 "variants": variants, "sampling": sampling_modes, "sensitivity": sensitivity,
-                "clip": clip_readings, "floor": arithmetic_floor,
+                "clip": clip_readings, "floor": arithmetic_floor, "stacked": stacked_speed,
                 "_train": train_worker, "_lockstep": lockstep_worker}  # fmt: skip
     commands[args.command](args)
 

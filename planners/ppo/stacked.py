@@ -176,7 +176,7 @@ class StackedUpdate:
             for s, ps in enumerate(per_seed):
                 ps[name].data = stacked.detach()[s]  # the model's parameter: a view of the stack
         self._order = names
-        self._seed_params = [[ps[n] for n in names] for ps in per_seed]
+        self._seed_params: list[list[th.Tensor]] = [[ps[n] for n in names] for ps in per_seed]
         # Each seed's Adam moments: views of stacked moments, in its own optimizer's state.
         pairs = zip(self._policies, self._seed_params, strict=True)
         self._states = [[_adam_state(p.optimizer, q) for q in params] for p, params in pairs]
@@ -422,7 +422,7 @@ def _log(model: PPO, stats: UpdateStats, buffer: object, clip_range: float) -> N
     record("train/clip_fraction", stats.clip_fraction)
     record("train/loss", stats.loss)
     record("train/explained_variance", float(explained_variance(values, returns)))
-    record("train/std", th.exp(model.policy.log_std).mean().item())  # type: ignore[operator]
+    record("train/std", th.exp(model.policy.log_std).mean().item())
     record("train/n_updates", model._n_updates, exclude="tensorboard")
     record("train/clip_range", clip_range)
 
