@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import os
 import types
 import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -140,6 +141,8 @@ def convert(value: Any, kind: Any, info: SettingInfo, where: str) -> Any:
     if kind in (int, float):
         return _number(value, where, kind, info)
     if kind is str:
+        if isinstance(value, os.PathLike):  # a folder or file setting given as a Path
+            value = os.fspath(value)
         if not isinstance(value, str):
             raise _fail(where, "must be text", value)
         if info.choices is not None and value not in info.choices:

@@ -61,7 +61,7 @@ def test_reward_overrides_reach_the_config() -> None:
     assert registry.make("ppo", paper_reward={"lam": 0.2}).config.paper_reward.lam == 0.2
     with pytest.raises(InputError, match="variant 'paper' does not use") as info:
         registry.make("ppo", reward={"w_jerk": 2.5})
-    assert info.value.field == "reward.w_jerk"
+    assert info.value.field == "ppo.reward.w_jerk"
     with pytest.raises(InputError, match="variant 'reconstructed' does not use"):
         registry.make("ppo", variant="reconstructed", paper_reward={"lam": 0.2})
     with pytest.raises(InputError, match="unknown reward fields"):
@@ -79,7 +79,7 @@ def _run_with(tmp_path: Path, *options: str) -> tuple[object, Path]:
 
 @pytest.mark.parametrize(
     ("option", "field"),
-    [("ppo.reward.w_jerk=2", "reward.w_jerk"), ("ppo.variant=printed", "variant")],
+    [("ppo.reward.w_jerk=2", "ppo.reward.w_jerk"), ("ppo.variant=printed", "ppo.variant")],
 )
 def test_run_refuses_reward_settings_the_variant_ignores(
     tmp_path: Path, option: str, field: str

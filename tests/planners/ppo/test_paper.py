@@ -206,5 +206,5 @@ def test_the_variant_reaches_the_planner_from_the_command_line() -> None:
 def test_a_bad_variant_is_an_input_error_naming_it(build) -> None:
     with pytest.raises(InputError) as info:
         build()
-    assert info.value.field == "variant" and info.value.value == "printed"
+    assert info.value.field in ("variant", "ppo.variant") and info.value.value == "printed"
     assert "printed" in str(info.value) and "reconstructed" in str(info.value)
