@@ -16,11 +16,12 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing
 import os
+import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
-from typing import Any, Protocol, TypeVar
+from dataclasses import dataclass, field
+from typing import Any, Generic, Protocol, TypeVar
 
 from trajbench.errors import InputError, MissingDependencyError
 from trajbench.interrupts import die_with_parent
@@ -30,6 +31,9 @@ PREFETCH_PER_WORKER = 1
 
 WORKER_STOP_S = 5.0
 """How long an interrupted pool waits for each terminated worker to exit [s]."""
+
+GROWTH_POLL_S = 0.05
+"""How often a pool with fewer workers than allowed reconsiders starting another [s]."""
 
 DEFAULT_MAX_RETRIES = 2
 """Times a task whose worker died is tried again before it is recorded as failed."""
@@ -67,14 +71,96 @@ class Executor(Protocol):
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
-def init_worker() -> None:
-    """Pool initializer: the worker dies with its parent and leaves Ctrl-C to it
+def init_worker(parent: int | None = None) -> None:
+    """Pool initializer: the worker dies with its parent (the process ``parent``, which started
+    it: gone already if it was killed while the worker started) and leaves Ctrl-C to it
     (:func:`trajbench.interrupts.die_with_parent`), and uses one BLAS/OpenMP thread (a worker is
     a core) unless the user set these variables; runs before a task imports numpy's or torch's
     kernels. Ray does the same for its workers."""
-    die_with_parent()
+    die_with_parent(parent)
     for name in THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
+
+
+def _ready() -> None:
+    """A worker's first call: it returns once the worker has started (its start-up measured)."""
+
+
+def _timed(fn: Callable[[T], R], task: T) -> tuple[R, float]:
+    """``fn(task)`` and how long it took in the worker [s]."""
+    start = time.perf_counter()
+    result = fn(task)
+    return result, time.perf_counter() - start
+
+
+@dataclass
+class Growth:
+    """When a pool starts another worker (workers start one at a time, as the work asks).
+
+    With ``w`` workers busy and ``R`` seconds of work waiting, another worker that is ready
+    after its start-up ``S`` ends the batch at ``S + (R - S w) / (w + 1)`` instead of ``R / w``:
+    sooner exactly when ``R > S w``. ``S`` is the first worker's measured start-up; ``R`` is
+    the waiting tasks times the mean task time so far, tasks still running counted at their
+    elapsed time (a lower bound), so that long tasks start the next worker before the first
+    ends. A small job thus runs on one worker, as fast as ``workers=1``.
+    """
+
+    startup_s: float | None = None
+    total_s: float = 0.0
+    count: int = 0
+
+    def started(self, seconds: float) -> None:
+        """A worker was ready ``seconds`` after it was spawned."""
+        if self.startup_s is None:
+            self.startup_s = seconds
+
+    def finished(self, seconds: float) -> None:
+        """A task took ``seconds`` in its worker."""
+        self.total_s += seconds
+        self.count += 1
+
+    def worth_another(self, workers: int, waiting: int, running: Sequence[float]) -> bool:
+        """Whether one more worker ends the batch sooner.
+
+        Args:
+            workers: workers started.
+            waiting: tasks not started yet.
+            running: elapsed times of the tasks running now [s].
+        """
+        n = self.count + len(running)
+        if self.startup_s is None or not waiting or not n:
+            return False
+        mean_s = (self.total_s + sum(running)) / n
+        return waiting * mean_s > self.startup_s * workers
+
+
+@dataclass
+class _Worker(Generic[T, R]):
+    """One worker process of a batch (a pool of width 1, so that workers start one at a time).
+
+    Attributes:
+        pool: the worker's pool.
+        ping: its :func:`_ready` call until it returned.
+        spawned: when it was started (monotonic) [s].
+        last: when its last call returned, i.e. when its running task started [s].
+        running: its tasks in flight (the first running, the others queued behind it).
+    """
+
+    pool: cf.ProcessPoolExecutor
+    ping: cf.Future[None] | None
+    spawned: float
+    last: float = 0.0
+    running: dict[cf.Future[tuple[R, float]], tuple[int, T]] = field(default_factory=dict)
+
+    @property
+    def futures(self) -> list[cf.Future[Any]]:
+        """What the worker has in flight."""
+        return [*self.running, *([self.ping] if self.ping is not None else [])]
+
+    @property
+    def busy(self) -> bool:
+        """Whether anything is in flight."""
+        return bool(self.running) or self.ping is not None
 
 
 class LocalExecutor:
@@ -124,7 +210,9 @@ class LocalExecutor:
         """A pool of ``width`` spawned workers; on an interrupt (or any error) its workers are
         stopped at once instead of finishing their tasks."""
         ctx = multiprocessing.get_context("spawn")
-        pool = cf.ProcessPoolExecutor(width, mp_context=ctx, initializer=init_worker)
+        pool = cf.ProcessPoolExecutor(
+            width, mp_context=ctx, initializer=init_worker, initargs=(os.getpid(),)
+        )
         try:
             yield pool
         except BaseException:
@@ -140,35 +228,73 @@ class LocalExecutor:
     def _batch(
         self, fn: Callable[[T], R], queue: list[tuple[int, T]], suspects: list[tuple[int, T]]
     ) -> Iterator[tuple[T, R | WorkerDied]]:
-        """Run queued tasks on a pool until the queue is empty or a worker dies; the tasks in
-        flight when one dies go to ``suspects``."""
-        depth = self.workers * (1 + PREFETCH_PER_WORKER)
-        with self._pool(self.workers) as pool:
-            running: dict[cf.Future[R], tuple[int, T]] = {}
+        """Run queued tasks on up to ``workers`` worker processes, started one at a time while
+        :class:`Growth` says another pays for its start-up, until the queue is empty or a worker
+        dies; the tasks in flight on a worker that dies go to ``suspects``."""
+        with contextlib.ExitStack() as stack:
+            workers: list[_Worker[T, R]] = []
+            growth = Growth()
+            broken = False
 
-            def refill() -> bool:
-                """Keep ``depth`` tasks in the pool; False once the pool is broken."""
-                while queue and len(running) < depth:
-                    try:
-                        running[pool.submit(fn, queue[-1][1])] = queue[-1]
-                    except BrokenProcessPool:  # died since the last check: not submitted
-                        return False
-                    queue.pop()
-                return True
+            def add_worker() -> None:
+                pool = stack.enter_context(self._pool(1))
+                workers.append(_Worker(pool, pool.submit(_ready), time.monotonic()))
 
-            broken = not refill()
-            while running:
-                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            def refill() -> None:
+                """Keep each worker's tasks queued; mark the batch broken when a worker is."""
+                nonlocal broken
+                for worker in workers:
+                    while queue and not broken and len(worker.running) <= PREFETCH_PER_WORKER:
+                        try:
+                            future = worker.pool.submit(_timed, fn, queue[-1][1])
+                        except BrokenProcessPool:  # died since the last check: not submitted
+                            broken = True
+                            break
+                        worker.running[future] = queue.pop()
+
+            add_worker()
+            refill()
+            while any(w.busy for w in workers):
+                futures = [f for w in workers for f in w.futures]
+                poll = GROWTH_POLL_S if len(workers) < self.workers else None
+                done, _ = cf.wait(futures, timeout=poll, return_when=cf.FIRST_COMPLETED)
                 finished: list[tuple[T, R | WorkerDied]] = []
-                for fut in done:
-                    item = running.pop(fut)
-                    try:
-                        finished.append((item[1], fut.result()))
-                    except BrokenProcessPool:
-                        broken = True
-                        suspects.append(item)
+                now = time.monotonic()
+                for worker in workers:
+                    if worker.ping is not None and worker.ping in done:
+                        ping, worker.ping = worker.ping, None
+                        worker.last = now
+                        try:
+                            ping.result()
+                        except BrokenProcessPool:  # died starting: its tasks fail below
+                            broken = True
+                        else:
+                            growth.started(now - worker.spawned)
+                    for future in [f for f in worker.running if f in done]:
+                        item = worker.running.pop(future)
+                        worker.last = now
+                        try:
+                            result, duration = future.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            suspects.append(item)
+                            continue
+                        growth.finished(duration)
+                        finished.append((item[1], result))
+                ready = [w for w in workers if w.ping is None]
+                waiting = len(queue) + sum(len(w.running) for w in workers) - sum(
+                    1 for w in ready if w.running
+                )
+                running = [now - w.last for w in ready if w.running]
+                if (
+                    not broken
+                    and len(workers) < self.workers
+                    and len(ready) == len(workers)
+                    and growth.worth_another(len(workers), waiting, running)
+                ):
+                    add_worker()
                 # refill before handing results back, so that no worker waits on the caller
-                broken = broken or not refill()
+                refill()
                 yield from finished
 
     def _alone(

@@ -94,16 +94,22 @@ def handling_interrupts() -> Iterator[None]:
         _pending = None
 
 
-def die_with_parent() -> None:
+def die_with_parent(parent: int | None = None) -> None:
     """For a worker process: ignore Ctrl-C (the parent decides; it ends workers with SIGTERM),
     and exit at once when the parent dies, even by SIGKILL.
 
     On Linux the kernel sends SIGKILL on the parent's death (``prctl(PR_SET_PDEATHSIG)``);
     elsewhere a daemon thread polls the parent's pid every :data:`PARENT_POLL_S`.
+
+    Args:
+        parent: the pid of the process that started this one, as that process knew it. A worker
+            called while it was still starting cannot tell its parent from the process it was
+            handed to when the parent died (``os.getppid()`` is then that process); with
+            ``parent`` it exits at once instead of outliving it. Default: ``os.getppid()``.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    parent = os.getppid()
+    parent = os.getppid() if parent is None else parent
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             libc = ctypes.CDLL(None, use_errno=True)

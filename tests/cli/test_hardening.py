@@ -181,6 +181,51 @@ def test_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
     assert not [p for p in workers if _alive(p)], "pool workers outlived their parent"
 
 
+def _run_count(db: Path) -> int:
+    try:
+        with sqlite3.connect(db, timeout=1) as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM run").fetchone()[0])
+    except sqlite3.Error:
+        return 0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_workers_die_with_a_parent_killed_while_they_start(tmp_path: Path, workers: str) -> None:
+    """kill -9 while the first worker is still importing, before any run is stored: the worker
+    and multiprocessing's resource tracker end within a few seconds, not minutes."""
+    out = tmp_path / "res"
+    proc = subprocess.Popen([sys.executable, "-m", "trajbench.cli", *Q, "--workers", workers,
+                             "--out", str(out)], cwd=REPO, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    family: set[int] = set()
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline and proc.poll() is None:
+        family |= _children(proc.pid)
+        spawned = [p for p in family if b"spawn_main" in _cmdline(p)]
+        if spawned:
+            break
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait(timeout=10)
+    assert spawned, "no worker was started"
+    assert _run_count(out / "results.sqlite") == 0, "killed before the first run was stored"
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(_alive(p) for p in family):
+        time.sleep(0.1)
+    left = [_cmdline(p).decode(errors="replace") for p in family if _alive(p)]
+    for pid in (p for p in family if _alive(p)):  # leave no process behind a failed test
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"outlived their killed parent: {left}"
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+    except OSError:
+        return b""
+
+
 def test_an_overconstrained_optimum_is_refused_before_it_is_solved() -> None:
     limits = load_profile().limits
     t = np.arange(60) * 0.01  # 60 keypoints, one at every sample of a 60-sample grid
