@@ -134,6 +134,8 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     from trajbench.summary import markdown_summary, summarize, text_table
 
     check_units(units)
+    if validate_with == "link" and not link:  # refused before anything is planned or written
+        raise InputError("--validate link needs --link udp://HOST:PORT", field="link")
     drive = _drive_settings(drive_opts, validate_with, mode)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
@@ -165,8 +167,6 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     if validate_with != "none":
         from trajbench.validate.results import describe, validate_results
 
-        if validate_with == "link" and not link:
-            raise InputError("--validate link needs --link udp://HOST:PORT", field="link")
         summary = validate_results(
             outcome.db_path,
             source=validate_with,

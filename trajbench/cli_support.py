@@ -88,6 +88,21 @@ def exit_if_failed(failed: int, total: int, what: str) -> None:
         sys.exit(EXIT_FAILED)
 
 
+def check_output(path: str | Path) -> Path:
+    """A command's ``--out`` file, checked before any work: its folder must exist (a file output
+    never creates folders; a results folder does, see ``run --out``).
+
+    Raises:
+        InputError: when the folder does not exist, or ``path`` is a folder.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder; give a file name", source=str(path), field="out")
+    if not path.parent.is_dir():
+        raise InputError(f"the folder {path.parent} does not exist", source=str(path), field="out")
+    return path
+
+
 def write_output(path: str | Path, text: str) -> Path:
     """Write a command's output file whole (a temporary file renamed into place, so a failed
     write leaves no partial file).
@@ -95,11 +110,7 @@ def write_output(path: str | Path, text: str) -> Path:
     Raises:
         InputError: when the folder does not exist or is not writable, or ``path`` is a folder.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise InputError("is a folder; give a file name", source=str(path), field="out")
-    if not path.parent.is_dir():
-        raise InputError(f"the folder {path.parent} does not exist", source=str(path), field="out")
+    path = check_output(path)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         tmp.write_text(text, encoding="utf-8")

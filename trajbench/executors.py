@@ -82,8 +82,9 @@ def init_worker(parent: int | None = None) -> None:
         os.environ.setdefault(name, "1")
 
 
-def _ready() -> None:
-    """A worker's first call: it returns once the worker has started (its start-up measured)."""
+def _ready(fn: Callable[..., Any]) -> None:
+    """A worker's first call: it returns once the worker has started and imported ``fn``'s
+    module (its start-up measured)."""
 
 
 def _timed(fn: Callable[[T], R], task: T) -> tuple[R, float]:
@@ -238,7 +239,7 @@ class LocalExecutor:
 
             def add_worker() -> None:
                 pool = stack.enter_context(self._pool(1))
-                workers.append(_Worker(pool, pool.submit(_ready), time.monotonic()))
+                workers.append(_Worker(pool, pool.submit(_ready, fn), time.monotonic()))
 
             def refill() -> None:
                 """Keep each worker's tasks queued; mark the batch broken when a worker is."""
@@ -282,8 +283,10 @@ class LocalExecutor:
                         growth.finished(duration)
                         finished.append((item[1], result))
                 ready = [w for w in workers if w.ping is None]
-                waiting = len(queue) + sum(len(w.running) for w in workers) - sum(
-                    1 for w in ready if w.running
+                waiting = (
+                    len(queue)
+                    + sum(len(w.running) for w in workers)
+                    - sum(1 for w in ready if w.running)
                 )
                 running = [now - w.last for w in ready if w.running]
                 if (
@@ -323,8 +326,9 @@ class RayExecutor:
     """Tasks on Ray: a local instance with ``workers`` CPUs, or the cluster at ``address``.
 
     Args:
-        workers: CPUs of a local Ray instance (ignored with ``address``).
-        address: an existing cluster (``ray://host:10001`` or ``auto``); None starts a local one.
+        workers: CPUs of a local Ray instance (ignored with an address).
+        address: an existing cluster (``ray://host:10001``, ``HOST:6379`` or ``auto``); None
+            takes Ray's own ``RAY_ADDRESS`` variable, and without it starts a local instance.
         max_retries: Ray's retries of a task whose worker died.
     """
 
@@ -354,8 +358,9 @@ class RayExecutor:
         if started_here:
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                          "configure_logging": False}  # fmt: skip
-            if self.address:
-                kwargs["address"] = self.address
+            address = self.address or os.environ.get("RAY_ADDRESS")
+            if address:  # a cluster sizes itself: no num_cpus (Ray refuses it with an address)
+                kwargs["address"] = address
             else:
                 kwargs["num_cpus"] = self.workers or multiprocessing.cpu_count()
             ray.init(**kwargs)

@@ -4,6 +4,7 @@ documented exit code), no input is ignored, and nothing that is not ours is touc
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -192,7 +193,7 @@ def _run_count(db: Path) -> int:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_workers_die_with_a_parent_killed_while_they_start(tmp_path: Path, workers: str) -> None:
-    """kill -9 while the first worker is still importing, before any run is stored: the worker
+    """SIGKILL while the first worker is still importing, before any run is stored: the worker
     and multiprocessing's resource tracker end within a few seconds, not minutes."""
     out = tmp_path / "res"
     proc = subprocess.Popen([sys.executable, "-m", "trajbench.cli", *Q, "--workers", workers,
@@ -492,3 +493,57 @@ def test_ray_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
     while time.monotonic() < deadline and any(_alive(p) for p in family):
         time.sleep(1.0)
     assert not [p for p in family if _alive(p)], "Ray's processes outlived their driver"
+
+
+# -- refused before any work -------------------------------------------------------------------
+
+UE_ADL = Path("/work/shared/data/ue_adl")
+"""The UE-ADL recordings (raw markers and static trials), where this machine has them."""
+
+needs_ue_adl = pytest.mark.skipif(not UE_ADL.is_dir(), reason="needs the UE-ADL recordings")
+
+
+def test_validate_link_without_a_link_is_refused_before_planning(tmp_path: Path) -> None:
+    assert_refused((*Q, "--validate", "link"), tmp_path / "n47", "--link", "udp://")
+
+
+@needs_ue_adl
+@pytest.mark.parametrize(
+    ("out", "words"),
+    [("missing/a.csv", ("missing", "does not exist")), ("a.txt", ("a.txt", ".csv or .xlsx"))],
+    ids=["missing-folder", "bad-suffix"],
+)
+def test_angles_into_an_unusable_out_is_one_line_before_work(
+    tmp_path: Path, out: str, words: tuple[str, ...]
+) -> None:
+    """The output is checked first: with a marker file that does not exist either, the error
+    is about the output."""
+    subject = UE_ADL / "ADL001"
+    for markers in (subject / "ADL001AR1.csv", tmp_path / "no-such-trial.csv"):
+        code, err = invoke("data", "angles", str(markers), "--markerset", "ue_adl",
+                           "--static", str(subject / "ADL001_static.csv"),
+                           "--out", str(tmp_path / out))  # fmt: skip
+        assert code == 2, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("trajbench: error:"), err
+        assert all(w in lines[0] for w in words) and "field out" in lines[0], err
+        assert list(tmp_path.iterdir()) == [], "nothing written"
+
+
+@needs_ue_adl
+def test_a_static_trial_of_another_subject_is_named_as_the_likely_cause(tmp_path: Path) -> None:
+    """ADL001's trial with ADL002's static trial: the forearm cluster is off in every frame."""
+    out = tmp_path / "a.csv"
+    code, err = invoke("data", "angles", str(UE_ADL / "ADL001" / "ADL001AR1.csv"),
+                       "--markerset", "ue_adl",
+                       "--static", str(UE_ADL / "ADL002" / "ADL002_static.csv"),
+                       "--out", str(out))  # fmt: skip
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "static trial is likely of another subject" in lines[0], err
+    found = re.search(r"segment lengths differ by up to (\d+) mm \(forearm (\d+) mm here, "
+                      r"(\d+) mm in the static trial", lines[0])  # fmt: skip
+    assert found, err
+    assert int(found[1]) > 10 and abs(abs(int(found[2]) - int(found[3])) - int(found[1])) <= 1, err
+    assert not out.exists()

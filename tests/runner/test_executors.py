@@ -16,7 +16,7 @@ import pytest
 
 from tests.helpers import REPO
 from trajbench import registry
-from trajbench.executors import LocalExecutor, RayExecutor
+from trajbench.executors import Growth, LocalExecutor, RayExecutor
 from trajbench.experiment import ExperimentConfig
 from trajbench.runner import run_experiment
 from trajbench.store import ResultsStore
@@ -65,6 +65,38 @@ def test_ray_on_a_local_two_cpu_instance_matches_the_local_pool(
     config = ExperimentConfig(planners=FAST, subjects=("DEMO01", "DEMO02"))
     db = run_experiment(config, tmp_path, executor=RayExecutor(2), progress=False).db_path
     _assert_same(serial_results, db)
+
+
+def _pid_after(seconds: float) -> int:
+    """A task for the pool: sleeps, then says which worker ran it."""
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def test_a_small_job_on_two_workers_starts_one() -> None:
+    """Ten tasks of 5 ms end before a second worker could start: it is not started."""
+    results = list(LocalExecutor(2).map(_pid_after, [0.005] * 10))
+    assert len(results) == 10
+    assert len({pid for _, pid in results}) == 1, "one worker did the small job"
+
+
+def test_long_tasks_start_the_second_worker_before_the_first_task_ends() -> None:
+    results = list(LocalExecutor(2).map(_pid_after, [0.6] * 6))
+    assert len({pid for _, pid in results}) == 2
+
+
+def test_another_worker_is_started_exactly_when_it_ends_the_batch_sooner() -> None:
+    """R > S w: waiting tasks x mean task time against the start-up times the workers."""
+    growth = Growth()
+    assert not growth.worth_another(1, 10, [5.0]), "start-up not measured yet"
+    growth.started(0.5)
+    growth.started(9.0)  # the first worker's start-up is the estimate
+    growth.finished(0.1)
+    assert not growth.worth_another(1, 4, [0.1])  # 0.4 s of work < 0.5 s
+    assert growth.worth_another(1, 6, [0.1])  # 0.6 s > 0.5 s
+    assert not growth.worth_another(2, 9, [0.1])  # 0.9 s < 1.0 s with two workers
+    assert growth.worth_another(1, 2, [0.9])  # a running task counts at its elapsed time
+    assert not growth.worth_another(1, 0, [9.9]), "nothing waits"
 
 
 @pytest.fixture

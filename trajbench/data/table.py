@@ -16,6 +16,7 @@ wrong by a factor of 57). A table carries no arm side: the ``side`` option label
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -230,20 +231,42 @@ def write_table(series: JointSeries, path: str | Path, *, units: str = "deg") ->
     Returns:
         The path written.
     """
-    path = Path(path)
+    path = check_table_output(path)
     unit = canonical_unit(units, kind="angle", field="units")
     q = to_anatomical(series).q
     q = np.rad2deg(q) if unit == "deg" else q
     columns = ["time [s]", *(f"{joint} [{unit}]" for joint in JOINT_NAMES)]
     data = np.column_stack([series.t, q])
-    suffix = path.suffix.lower()
-    if suffix == ".csv":
-        with path.open("w", encoding="utf-8", newline="\n") as fh:
-            np.savetxt(fh, data, fmt="%.10g", delimiter=",", header=",".join(columns), comments="")
-    elif suffix == ".xlsx":
-        pd.DataFrame(data, columns=columns).to_excel(path, index=False, engine="openpyxl")
-    else:
+    tmp = path.with_name(f".{path.name}.tmp")  # written whole, then renamed into place
+    try:
+        if path.suffix.lower() == ".csv":
+            with tmp.open("w", encoding="utf-8", newline="\n") as fh:
+                np.savetxt(fh, data, fmt="%.10g", delimiter=",", header=",".join(columns),
+                           comments="")  # fmt: skip
+        else:
+            pd.DataFrame(data, columns=columns).to_excel(tmp, index=False, engine="openpyxl")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise InputError(f"cannot write: {exc.strerror}", source=str(path), field="out") from None
+    return path
+
+
+WRITE_SUFFIXES = (".csv", ".xlsx")
+"""File types :func:`write_table` writes."""
+
+
+def check_table_output(path: str | Path) -> Path:
+    """``path`` as a file :func:`write_table` can write (checked before any work).
+
+    Raises:
+        InputError: for another suffix than :data:`WRITE_SUFFIXES`.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in WRITE_SUFFIXES:
         raise InputError(
-            f"write_table writes .csv or .xlsx, not {path.suffix!r}", source=str(path), field="path"
+            f"a table is written as .csv or .xlsx, not {path.suffix or 'no suffix'!r}",
+            source=str(path),
+            field="out",
         )
     return path

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from trajbench.cli_support import handle_errors
+from trajbench.cli_support import check_output, handle_errors
 
 from .defaults import DEFAULT_CUTOFF_HZ, DEFAULT_MAX_GAP_FRAMES, DEFAULT_ORDER
 
@@ -97,8 +97,9 @@ def angles(
     agreement; findings above their bounds are printed as warnings on stderr. A trial that
     cannot be used exits with code 2 and writes nothing.
     """
-    from trajbench.data.table import write_table
+    from trajbench.data.table import check_table_output, write_table
 
+    check_table_output(check_output(out))  # refused before the markers are read
     from .agreement import compare_with_published
     from .pipeline import angles_from_files, trim_to_movement
     from .summary import describe, warnings

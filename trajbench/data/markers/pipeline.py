@@ -149,14 +149,11 @@ def _complete(data: MarkerTrajectories, name: str) -> bool:
     return data.has(name) and bool(np.isfinite(data.marker(name)).all())
 
 
-def _segment_checks(
-    poses: dict[str, ClusterPose],
-    lms: StaticLandmarks,
-    markerset: MarkerSet,
-    side: str,
-    dynamic: MarkerTrajectories,
-) -> list[qc.SegmentCheck]:
-    """Upper-arm and forearm length drifts (each end carried by its landmark's cluster)."""
+def _segments(
+    poses: dict[str, ClusterPose], lms: StaticLandmarks, markerset: MarkerSet, side: str
+) -> list[tuple[str, str, str, NDArray, NDArray, float]]:
+    """The upper arm and the forearm: name, ends, markers, each end in every frame carried by
+    its landmark's cluster [m] (shape (N, 3)), and the static-trial length [m]."""
     ms = markerset
     gh_cluster = ms.landmarks[ms.gh_landmark].cluster
     el_cluster, rs_cluster = ms.landmarks["EL"].cluster, ms.landmarks["RS"].cluster
@@ -169,21 +166,28 @@ def _segment_checks(
         "elbow": ("the elbow centre", el_cluster, lms.elbow, elbow_markers),
         "wrist": ("the wrist centre", rs_cluster, lms.wrist, wrist_markers),
     }
-    checks = []
+    segments = []
     for segment, (a, b) in (("upper arm", ("gh", "elbow")), ("forearm", ("elbow", "wrist"))):
         (name_a, cl_a, pt_a, mk_a), (name_b, cl_b, pt_b, mk_b) = ends[a], ends[b]
-        checks.append(
-            qc.check_segment(
-                segment,
-                f"{name_a} by the {cl_a} cluster to {name_b} by the {cl_b} cluster",
-                f"{mk_a}-{mk_b}",
-                poses[cl_a].carry(pt_a[None])[:, 0],
-                poses[cl_b].carry(pt_b[None])[:, 0],
-                float(np.linalg.norm(pt_b - pt_a)),
-                dynamic,
-            )
-        )
-    return checks
+        segments.append((
+            segment,
+            f"{name_a} by the {cl_a} cluster to {name_b} by the {cl_b} cluster",
+            f"{mk_a}-{mk_b}",
+            poses[cl_a].carry(pt_a[None])[:, 0],
+            poses[cl_b].carry(pt_b[None])[:, 0],
+            float(np.linalg.norm(pt_b - pt_a)),
+        ))  # fmt: skip
+    return segments
+
+
+def _segment_lengths(
+    segments: list[tuple[str, str, str, NDArray, NDArray, float]],
+) -> list[qc.SegmentLength]:
+    """Each segment's static length and its median length through the dynamic trial."""
+    return [
+        qc.SegmentLength(name, static, float(np.median(np.linalg.norm(b - a, axis=1))))
+        for name, _, _, a, b, static in segments
+    ]
 
 
 def compute_angles(
@@ -269,8 +273,10 @@ def compute_angles(
     }
     cluster_xyz = {c: np.stack([pos[m] for m in p.markers], axis=1) for c, p in poses.items()}
     qc.check_turn(poses["scapula"], cluster_xyz["scapula"], dynamic, qc.SCAPULA_TURN_MAX_DEG)
-    clusters = [qc.check_cluster(p, cluster_xyz[c], dynamic) for c, p in poses.items()]
-    segments = _segment_checks(poses, lms, ms, side, dynamic)
+    geometry = _segments(poses, lms, ms, side)
+    lengths = _segment_lengths(geometry)
+    clusters = [qc.check_cluster(p, cluster_xyz[c], dynamic, lengths) for c, p in poses.items()]
+    segments = [qc.check_segment(*g, dynamic) for g in geometry]
     spread = [(c, qc.static_spread_deg(static, members[c])) for c in cluster_names]
     used_gaps = gaps.for_markers(needed)
     warnings = [

@@ -64,6 +64,13 @@ STATIC_SPREAD_WARN_DEG = 5.0
 """Rotation of a cluster within the static trial [deg] above which the trial warns (the zero
 posture is then blurred). The UE-ADL static trials reach 2.4 deg."""
 
+STATIC_MISMATCH_SHARE = 0.9
+"""Share of a trial's frames in which a cluster marker is off its fit above which the refusal
+names a static trial of another subject (or session) as the likely cause: a marker that came
+loose or was relabelled moves at some frame; a cluster whose markers were placed otherwise than
+in the static trial is off in every frame. The 16 UE-ADL trials of ADL001 with ADL002's static
+trial, and of ADL008 with ADL001's, are off in every frame."""
+
 FILLED_WARN_FRACTION = 0.05
 """Fraction of a needed marker's frames filled by interpolation above which the trial warns."""
 
@@ -92,6 +99,37 @@ class ClusterCheck:
             f"({self.marker}, frame {self.frame}); largest turn from the static posture "
             f"{self.turn_deg:.0f} deg"
         )
+
+
+@dataclass(frozen=True)
+class SegmentLength:
+    """A segment's length in the static trial and through a dynamic trial's clusters.
+
+    Attributes:
+        segment: ``"upper arm"`` or ``"forearm"``.
+        static_length: from the static trial's landmarks [m].
+        median_length: the median over the dynamic trial's frames of the distance between its
+            two ends, each carried by its cluster [m].
+    """
+
+    segment: str
+    static_length: float
+    median_length: float
+
+    @property
+    def difference(self) -> float:
+        """``|median_length - static_length|`` [m]."""
+        return abs(self.median_length - self.static_length)
+
+
+def lengths_text(lengths: Sequence[SegmentLength]) -> str:
+    """The segment lengths of both trials, largest difference first, for a message."""
+    ordered = sorted(lengths, key=lambda s: -s.difference)
+    parts = [f"{s.segment} {1e3 * s.median_length:.0f} mm here, {1e3 * s.static_length:.0f} mm "
+             "in the static trial" for s in ordered]  # fmt: skip
+    return (
+        f"segment lengths differ by up to {1e3 * ordered[0].difference:.0f} mm ({'; '.join(parts)})"
+    )
 
 
 @dataclass(frozen=True)
@@ -237,13 +275,20 @@ def check_turn(
     )
 
 
-def check_cluster(pose: ClusterPose, dynamic: NDArray, data: MarkerTrajectories) -> ClusterCheck:
+def check_cluster(
+    pose: ClusterPose,
+    dynamic: NDArray,
+    data: MarkerTrajectories,
+    lengths: Sequence[SegmentLength] = (),
+) -> ClusterCheck:
     """The worst marker of a cluster; refuse above :data:`MARKER_RESIDUAL_MAX`.
 
     Args:
         pose: the cluster's fitted pose and residuals.
         dynamic: the cluster in the dynamic trial [m], shape (N, M, 3).
         data: the dynamic trial (for the file and frame numbers).
+        lengths: the segment lengths of both trials, told when the likely cause is a static
+            trial of another subject (:data:`STATIC_MISMATCH_SHARE`).
 
     Raises:
         InputError: naming the file, the marker (or the two that look swapped), the first frame
@@ -277,9 +322,19 @@ def check_cluster(pose: ClusterPose, dynamic: NDArray, data: MarkerTrajectories)
         field = markers[worst]
         message = (
             f"marker {field!r} is {1e3 * res[first, worst]:.0f} mm from where the rest of the "
-            f"{pose.cluster} cluster puts it at frame {frame} ({extent}): a swapped or "
-            "mislabelled marker, or one that moved after the static trial"
+            f"{pose.cluster} cluster puts it at frame {frame} ({extent})"
         )
+        if len(over) >= STATIC_MISMATCH_SHARE * len(res):  # off everywhere, not from a frame on
+            evidence = f"; {lengths_text(lengths)}" if lengths else ""
+            raise InputError(
+                f"{message}: the cluster is off in {len(over)} of {len(res)} frames, so the "
+                f"static trial is likely of another subject (or session){evidence}; pass this "
+                "subject's static trial of the same session",
+                source=data.source or None,
+                field=field,
+                value=round(1e3 * float(res[first, worst]), 1),
+            )
+        message += ": a swapped or mislabelled marker, or one that moved after the static trial"
     raise InputError(
         f"{message}; fix the labels in the capture software",
         source=data.source or None,
