@@ -547,3 +547,21 @@ def test_a_static_trial_of_another_subject_is_named_as_the_likely_cause(tmp_path
     assert found, err
     assert int(found[1]) > 10 and abs(abs(int(found[2]) - int(found[3])) - int(found[1])) <= 1, err
     assert not out.exists()
+
+
+def test_a_huge_table_is_refused_by_its_size_before_it_is_read(tmp_path: Path) -> None:
+    from trajbench.data.rawtable import MAX_TABLE_BYTES
+
+    big = tmp_path / "big.csv"
+    with big.open("wb") as fh:
+        fh.truncate(2**30)  # sparse: a gigabyte of NUL bytes, no disk used
+    args = ("run", "--planners", "quintic", "--dataset", str(big), "--no-progress")
+    line = assert_refused(args, tmp_path / "out", "big.csv", "1.0 GiB", "64.0 MiB")
+    assert str(MAX_TABLE_BYTES) in line
+
+
+def test_binary_content_in_a_table_is_one_line(tmp_path: Path) -> None:
+    table = tmp_path / "nul.csv"
+    table.write_bytes(b"\0" * 200_000)  # one line longer than the csv module's field limit
+    args = ("run", "--planners", "quintic", "--dataset", str(table), "--no-progress")
+    assert_refused(args, tmp_path / "out", "nul.csv", "line 1", "not a line of a CSV table")

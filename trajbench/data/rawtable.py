@@ -31,6 +31,36 @@ from trajbench.errors import InputError
 MIN_SAMPLES = 2
 """Fewest data rows a recording may have (a JointSeries needs two samples)."""
 
+MAX_TABLE_BYTES = 64 * 2**20
+"""Largest file read as a table or a text marker file [bytes], checked before it is read: 64 MiB,
+about 300 times UE-ADL's largest angle file (219 kB) and 37 times its largest raw marker file
+(1.7 MB); a 100 Hz joint-angle table of that size holds about three hours. A larger file is
+refused at once instead of being read whole (a 1 GB file took 26-32 s before failing)."""
+
+
+def _size_text(n: int) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.1f} MiB"
+
+
+def check_size(path: Path, limit: int = MAX_TABLE_BYTES) -> None:
+    """Refuse a file larger than ``limit`` bytes before it is read.
+
+    Raises:
+        InputError: naming the file, its size and the largest accepted.
+    """
+    try:
+        size = path.stat().st_size
+    except OSError:
+        return  # missing or unreadable: the reader says which
+    if size > limit:
+        raise InputError(
+            f"{_size_text(size)} ({size} bytes) is larger than the largest table accepted, "
+            f"{_size_text(limit)} ({limit} bytes); is this the right file?",
+            source=str(path),
+            field="size",
+            value=size,
+        )
+
 
 @dataclass(frozen=True)
 class RawTable:
@@ -141,13 +171,18 @@ def parse_delimited(
     if not numbered:
         raise InputError("empty file: no header and no data", source=source, field="header")
 
-    def split(line: str) -> list[str]:
+    def split(line_no: int, line: str) -> list[str]:
         if delimiter is None:
             return line.split()
-        return next(csv.reader([line], delimiter=delimiter))
+        try:
+            return next(csv.reader([line], delimiter=delimiter))
+        except csv.Error as exc:  # e.g. a field beyond the csv module's limit (binary data)
+            raise InputError(
+                f"line {line_no} is not a line of a CSV table ({exc})", source=source, field="rows"
+            ) from None
 
     header_no, header_line = numbered[0]
-    columns = tuple(c.strip() for c in split(header_line))
+    columns = tuple(c.strip() for c in split(header_no, header_line))
     rows = numbered[1:]
     if not rows:
         raise InputError(
@@ -156,7 +191,7 @@ def parse_delimited(
             field="rows",
             value=0,
         )
-    fields = [split(line) for _, line in rows]
+    fields = [split(line_no, line) for line_no, line in rows]
     for k, ((line_no, _), cells) in enumerate(zip(rows, fields, strict=True)):
         if len(cells) == len(columns):
             continue
@@ -193,8 +228,10 @@ def read_text_lines(path: Path) -> list[str]:
     """The lines of a text file (UTF-8, a byte-order mark dropped).
 
     Raises:
-        InputError: when the file is missing or not text.
+        InputError: when the file is missing, not text, or larger than
+            :data:`MAX_TABLE_BYTES`.
     """
+    check_size(path)
     try:
         return path.read_text(encoding="utf-8-sig").splitlines()
     except FileNotFoundError:
@@ -222,6 +259,7 @@ def read_excel_table(path: str | Path, sheet: str | int | None = None) -> RawTab
     """
     path = Path(path)
     source = str(path)
+    check_size(path)
     try:
         book = pd.ExcelFile(path, engine="openpyxl")
     except FileNotFoundError:
