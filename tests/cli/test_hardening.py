@@ -565,3 +565,26 @@ def test_binary_content_in_a_table_is_one_line(tmp_path: Path) -> None:
     table.write_bytes(b"\0" * 200_000)  # one line longer than the csv module's field limit
     args = ("run", "--planners", "quintic", "--dataset", str(table), "--no-progress")
     assert_refused(args, tmp_path / "out", "nul.csv", "line 1", "not a line of a CSV table")
+
+
+@pytest.mark.parametrize("command", ["serve", "proxy"])
+def test_a_link_duration_beyond_the_bound_is_one_line(tmp_path: Path, command: str) -> None:
+    from trajbench.validate.link.service import MAX_DURATION_S, check_duration
+
+    assert check_duration(MAX_DURATION_S) == MAX_DURATION_S
+    with pytest.raises(InputError, match="366 days"):
+        check_duration(MAX_DURATION_S + 1.0)
+
+    key = tmp_path / "key"
+    key.write_text("00" * 32)
+    key.chmod(0o600)
+    extra = (
+        ("--key-file", str(key), "--port", "0")
+        if command == "serve"
+        else ("--listen", "127.0.0.1:0", "--target", "127.0.0.1:9")
+    )
+    code, err = invoke("robot", command, *extra, "--duration-s", "1e308")
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "duration-s" in lines[0], err
+    assert f"{MAX_DURATION_S:.0f} s" in lines[0], err

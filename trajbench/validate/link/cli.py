@@ -140,7 +140,8 @@ def robot(ctx: click.Context) -> None:
     default=None,
     help="Patient profile TOML: narrows the range of motion and speeds enforced.",
 )
-@click.option("--duration-s", type=float, default=None, help="Exit after this long.")
+@click.option("--duration-s", type=float, default=None,
+              help="Exit after this long [s], at most 366 days.")  # fmt: skip
 @handle_errors
 def serve(sim: str, host: str, port: int, rate: float, key_file: str | None, lockstep: bool,
           watchdog_ms: float, buffer_ms: float, home: str | None, profile: str,
@@ -216,7 +217,8 @@ def serve(sim: str, host: str, port: int, rate: float, key_file: str | None, loc
     help="Drop everything this long after the first datagram.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the fault draws.")
-@click.option("--duration-s", type=float, default=None, help="Exit after this long.")
+@click.option("--duration-s", type=float, default=None,
+              help="Exit after this long [s], at most 366 days.")  # fmt: skip
 @handle_errors
 def proxy(listen: str, target: str, loss: float, delay_ms: float, jitter_ms: float,
           reorder: float, corrupt: float, cutoff_after_s: float | None, seed: int,

@@ -12,19 +12,25 @@ from typing import Self
 from trajbench.errors import InputError
 
 
+MAX_DURATION_S = 366 * 86400.0
+"""Longest ``--duration-s`` [s]: 366 days (serving longer is serving until stopped, the default;
+a time beyond the clock's range, such as 1e308 s, cannot be scheduled)."""
+
+
 def check_duration(duration_s: float | None) -> float | None:
-    """``duration_s`` [s] of :meth:`UdpService.serve` when it is None or a finite time >= 0.
+    """``duration_s`` [s] of :meth:`UdpService.serve` when it is None or a time in
+    [0, :data:`MAX_DURATION_S`].
 
     Raises:
-        InputError: NaN, infinite or negative.
+        InputError: NaN, infinite, negative or beyond :data:`MAX_DURATION_S`.
     """
     if duration_s is None:
         return None
     value = float(duration_s)
-    if not (math.isfinite(value) and value >= 0):
+    if not (math.isfinite(value) and 0 <= value <= MAX_DURATION_S):
         raise InputError(
-            f"must be a finite time >= 0 s, got {duration_s!r} (leave it out to serve until "
-            "stopped)",
+            f"must be a time from 0 to {MAX_DURATION_S:.0f} s (366 days), got {duration_s!r} "
+            "(leave it out to serve until stopped)",
             field="duration-s",
             value=duration_s,
         )
