@@ -24,6 +24,7 @@ from typing import Any
 
 import pandas as pd
 
+from trajbench.errors import InputError
 from trajbench.experiment import ExperimentConfig
 from trajbench.metrics.catalogue import CATALOGUE, PLAN_METRICS, check_units
 from trajbench.report.data import BASELINE_PLANNER, JOINTS, load_report_data
@@ -101,11 +102,31 @@ def summary_frame(run_set: RunSet, units: str = DEFAULT_UNITS) -> pd.DataFrame:
     return frame.dropna(axis=1, how="all")
 
 
+def names(value: str | Sequence[str] | None, field: str) -> tuple[str, ...]:
+    """Planner or subject ids given as a sequence of strings, or one string of comma-separated
+    ids as the CLI takes them (``"quintic,spline"``); None is no ids.
+
+    Raises:
+        InputError: for another type, or a sequence holding something else than strings.
+    """
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        return tuple(v.strip() for v in value.split(","))
+    if isinstance(value, Sequence | set | frozenset) and all(isinstance(v, str) for v in value):
+        return tuple(value)
+    raise InputError(
+        "must be a list of ids or one comma-separated string, e.g. "
+        f"['quintic', 'spline'] or 'quintic,spline'; got {value!r}",
+        field=field,
+    )
+
+
 def compare(
     source: str | Path = "demo",
-    planners: Sequence[str] = ("quintic", "spline"),
+    planners: str | Sequence[str] = ("quintic", "spline"),
     *,
-    subjects: Sequence[str] | None = None,
+    subjects: str | Sequence[str] | None = None,
     side: str | None = None,
     keypoints: int = 20,
     seeds: int = 1,
@@ -121,8 +142,9 @@ def compare(
     Args:
         source: a ``--dataset`` spec: ``demo``, ``ue-adl:DIR``, a table (``file.xlsx,units=deg``),
             a ``.mot`` file, ``markers:...``.
-        planners: planner ids or names (``["all"]`` for every planner).
-        subjects: only these subjects.
+        planners: planner ids or names (``["all"]`` for every planner), or one comma-separated
+            string of them as on the command line (``"quintic,spline"``).
+        subjects: only these subjects (a sequence, or one comma-separated string).
         side: only trials of this recorded arm (``L`` or ``R``).
         keypoints: keypoints K a trial.
         seeds: seeds of stochastic planners.
@@ -135,20 +157,24 @@ def compare(
             ``robot``, ``patient``, ``profile``).
 
     Raises:
-        InputError: bad input, before anything is stored.
+        InputError: bad input (planners or subjects of another type than strings, too), before
+            anything is stored.
     """
     check_units(units)
-    folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="trajbench-"))
+    chosen = names(planners, "planners")
+    if not chosen:
+        raise InputError("no planner given", field="planners", value=planners)
     experiment = ExperimentConfig(
-        planners=tuple(planners),
+        planners=chosen,
         dataset=str(source),
-        subjects=tuple(subjects) if subjects else None,
+        subjects=names(subjects, "subjects") or None,
         side=side,
         keypoints=keypoints,
         seeds=seeds,
         planner_kwargs={k: dict(v) for k, v in (planner_options or {}).items()},
         **config,
     )
+    folder = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="trajbench-"))
     outcome = run_experiment(experiment, folder, progress=progress)
     if validate:
         from trajbench.validate.results import validate_results

@@ -588,3 +588,37 @@ def test_a_link_duration_beyond_the_bound_is_one_line(tmp_path: Path, command: s
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "duration-s" in lines[0], err
     assert f"{MAX_DURATION_S:.0f} s" in lines[0], err
+
+
+def test_compare_takes_a_comma_separated_string_as_the_cli_does(tmp_path: Path) -> None:
+    import trajbench
+
+    result = trajbench.compare("demo", planners="quintic", subjects="DEMO01", out=tmp_path / "r")
+    assert list(result.summary.index) == ["quintic"]
+    assert {(trial.split("/")[0], planner) for trial, planner, _ in result.plans} == {
+        ("DEMO01", "quintic")
+    }
+    two = trajbench.compare("demo", planners="quintic, spline", subjects=["DEMO01"],
+                            out=tmp_path / "r2")  # fmt: skip
+    assert sorted(two.summary.index) == ["quintic", "spline"]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"planners": 5}, "planners"),
+        ({"planners": ["quintic", None]}, "planners"),
+        ({"planners": b"quintic"}, "planners"),
+        ({"planners": []}, "planners"),
+        ({"subjects": 1}, "subjects"),
+    ],
+    ids=["int", "list-with-none", "bytes", "empty", "int-subjects"],
+)
+def test_compare_refuses_ids_of_another_type(
+    tmp_path: Path, kwargs: dict[str, object], field: str
+) -> None:
+    import trajbench
+
+    with pytest.raises(InputError, match=f"field {field}"):
+        trajbench.compare("demo", out=tmp_path / "r", **kwargs)  # type: ignore[arg-type]
+    assert not (tmp_path / "r").exists()
