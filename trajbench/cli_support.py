@@ -14,6 +14,7 @@ import logging
 import os
 import sqlite3
 import sys
+import unicodedata
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -36,7 +37,8 @@ class WarningEcho(logging.Handler):
     def emit(self, record: logging.LogRecord) -> None:
         """Print one record."""
         try:
-            click.echo(f"trajbench: warning: {' '.join(record.getMessage().split())}", err=True)
+            text = one_line(" ".join(record.getMessage().split()))
+            click.echo(f"trajbench: warning: {text}", err=True)
         except Exception:
             self.handleError(record)
 
@@ -49,8 +51,20 @@ def echo_warnings() -> None:
         logger.addHandler(handler)
 
 
+def one_line(text: str) -> str:
+    """``text`` with every control or line-breaking character escaped (``\n`` as ``\\n``,
+    ESC as ``\\x1b``, U+2028 as ``\\u2028``), so that a message stays one line whatever the
+    names it quotes (a file name may hold a newline or a terminal escape)."""
+    return "".join(
+        c.encode("unicode_escape").decode("ascii")
+        if unicodedata.category(c) in ("Cc", "Zl", "Zp")
+        else c
+        for c in text
+    )
+
+
 def _fail(message: str, code: int) -> None:
-    click.echo(f"trajbench: error: {message}", err=True)
+    click.echo(f"trajbench: error: {one_line(message)}", err=True)
     sys.exit(code)
 
 

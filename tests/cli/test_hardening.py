@@ -622,3 +622,28 @@ def test_compare_refuses_ids_of_another_type(
     with pytest.raises(InputError, match=f"field {field}"):
         trajbench.compare("demo", out=tmp_path / "r", **kwargs)  # type: ignore[arg-type]
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "shown"),
+    [("a\nb.csv", "a\\nb.csv"), ("a\rb.csv", "a\\rb.csv"), ("a\x1b[31mb.csv", "a\\x1b[31mb.csv"),
+     ("a\u2028b.csv", "a\\u2028b.csv"), ("é\tb.csv", "é\\tb.csv")],
+    ids=["newline", "carriage-return", "terminal-escape", "line-separator", "tab"],
+)  # fmt: skip
+@pytest.mark.parametrize("command", ["run", "export", "angles"])
+def test_a_path_with_control_characters_is_escaped_in_the_one_error_line(
+    tmp_path: Path, name: str, shown: str, command: str
+) -> None:
+    missing = str(tmp_path / name)
+    args = {
+        "run": ("run", "--planners", "quintic", "--dataset", missing, "--no-progress",
+                "--out", str(tmp_path / "o")),
+        "export": ("export", missing),
+        "angles": ("data", "angles", str(tmp_path / "m.csv"), "--markerset", "ue_adl",
+                   "--out", str(tmp_path / name / "a.csv")),
+    }[command]  # fmt: skip
+    code, err = invoke(*args)
+    assert code == 2, err
+    assert err.endswith("\n") and err.count("\n") == 1, f"one line: {err!r}"
+    assert err.startswith("trajbench: error:") and shown in err, err
+    assert not any(c in err[:-1] for c in "\n\r\x1b\u2028\t"), repr(err)
