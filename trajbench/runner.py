@@ -3,10 +3,11 @@
 An experiment is resolved completely first (:mod:`trajbench.experiment`: data loaded, keypoints
 extracted, planners constructed), before anything is written. Its tasks then run on an executor
 (:mod:`trajbench.executors`: this process, a process pool or Ray), and each finished run is stored
-in its own transaction. The experiment is marked ``complete`` at the end; one interrupted by
-Ctrl-C or SIGTERM is deleted, so no partial experiment is left behind, unless it was resumed (it is
-then kept as ``interrupted``, resumable again). One killed with SIGKILL stays ``running``, is
-ignored by readers, and can be resumed.
+in its own transaction. The experiment is marked ``complete`` at the end. One interrupted by
+Ctrl-C or SIGTERM (or ended by an error) keeps every finished run and is marked ``interrupted``:
+readers ignore it, and ``--resume`` runs only the missing runs; when no run had finished it is
+deleted (with the results file, when this run created it). One killed with SIGKILL stays
+``running``, is ignored by readers, and can be resumed too.
 """
 
 from __future__ import annotations
@@ -106,6 +107,7 @@ def run_experiment(
     limits = config.limits
     trials = prepare_trials(config, limits)
     tasks = build_tasks(config, trials, limits)
+    n_total = len(tasks)
     executor = executor or LocalExecutor(1)
 
     out = Path(out_dir)
@@ -151,18 +153,18 @@ def run_experiment(
                     on_record(record)
         store.finish_experiment(eid, provenance.utc_now())
     except BaseException as exc:
-        if resume:  # keep the earlier sessions' runs: resumable again
+        n_runs = len(store.finished_tasks(eid))
+        if n_runs:  # keep every finished run (and the earlier sessions'): resumable
             store.finish_experiment(eid, provenance.utc_now(), status="interrupted")
-            n_runs = len(store.finished_tasks(eid))
             kept = (
-                f"experiment {eid} kept as 'interrupted' with {n_runs} runs; "
+                f"experiment {eid} kept as 'interrupted' with {n_runs} of {n_total} runs; "
                 "`trajbench run --resume` with the same options continues it"
             )
         else:
             store.delete_experiment(eid)
-            kept = "the unfinished experiment was removed; nothing was stored"
+            kept = "the unfinished experiment was removed; no run had finished"
         store.close()
-        if not resume and new_file:  # the run created the file: leave no trace of it
+        if not n_runs and new_file:  # the run created the file: leave no trace of it
             _remove_new_results(db_path, out if new_folder else None)
         if isinstance(exc, KeyboardInterrupt):
             raise Interrupted(f"interrupted; {kept}") from None

@@ -118,7 +118,12 @@ def test_export_of_missing_results_exits_2(tmp_path: Path) -> None:
     assert code == 2 and "not found" in err
 
 
-def test_interrupted_run_leaves_no_partial_experiment(tmp_path: Path) -> None:
+def test_an_interrupted_run_keeps_its_finished_runs_and_resume_completes_it(
+    tmp_path: Path,
+) -> None:
+    """Ctrl-C after 3 runs, into a new folder and into a file with an earlier experiment: the 3
+    runs are kept (experiment 'interrupted', ignored by readers), and --resume adds the others,
+    giving what an uninterrupted run gives."""
     seen = []
 
     def interrupt(record: object) -> None:
@@ -127,24 +132,36 @@ def test_interrupted_run_leaves_no_partial_experiment(tmp_path: Path) -> None:
             raise KeyboardInterrupt
 
     config = ExperimentConfig(planners=("quintic", "spline"), dataset="demo")
-    run_experiment(config, tmp_path / "earlier", progress=False)  # a file with one experiment
-    for out, kept in ((tmp_path / "new", False), (tmp_path / "earlier", True)):
+    reference = run_experiment(config, tmp_path / "earlier", progress=False)  # one experiment
+    total = len(reference.records)
+    for out, eid in ((tmp_path / "new", 1), (tmp_path / "earlier", 2)):
         seen.clear()
-        with pytest.raises(KeyboardInterrupt, match="nothing was stored"):
+        with pytest.raises(KeyboardInterrupt, match=f"experiment {eid} kept as 'interrupted' "
+                           f"with 3 of {total} runs; `trajbench run --resume`"):  # fmt: skip
             run_experiment(config, out, progress=False, on_record=interrupt)
-        assert (out / "results.sqlite").exists() is kept, "a file this run created is removed"
-        if kept:
-            conn = sqlite3.connect(out / "results.sqlite")
-            assert conn.execute("SELECT COUNT(*) FROM experiment").fetchone() == (1,)
-            assert conn.execute("SELECT COUNT(*) FROM run WHERE experiment_id = 2").fetchone() == (
-                0,
+        with ResultsStore(out / "results.sqlite") as store:
+            exps = store.experiments(include_incomplete=True).set_index("id")
+            assert exps.status[eid] == "interrupted"
+            assert len(store.runs(eid)) == 3
+            if eid == 2:
+                assert store.latest_experiment() == 1, "readers skip an interrupted experiment"
+        resumed = run_experiment(config, out, progress=False, resume=True)
+        assert resumed.experiment_id == eid and len(resumed.records) == total
+        with ResultsStore(out / "results.sqlite") as store:
+            assert store.experiments(include_incomplete=True).status.tolist().count("complete") == (
+                eid
             )
-            assert conn.execute(
-                "SELECT COUNT(*) FROM trial WHERE experiment_id = 2"
-            ).fetchone() == (0,)
-            orphans = "SELECT COUNT(*) FROM {} WHERE run_id NOT IN (SELECT id FROM run)"
-            for table in ("metric", "trajectory", "series"):
-                assert conn.execute(orphans.format(table)).fetchone() == (0,), table
+            runs = store.runs(eid)
+            assert len(runs) == total and not runs.duplicated(["trial", "planner", "seed"]).any()
+            plans = {
+                (r.trial, r.planner): store.trajectory(int(r.id))[1] for r in runs.itertuples()
+            }
+        with ResultsStore(reference.db_path) as store:
+            first = store.runs(reference.experiment_id)
+            expected = {(r.trial, r.planner): store.trajectory(int(r.id))[1]
+                        for r in first.itertuples()}  # fmt: skip
+        assert plans.keys() == expected.keys()
+        assert all(np.array_equal(plans[k], expected[k]) for k in plans)
 
 
 def test_run_on_every_ue_adl_subject(shared_data: Path, tmp_path: Path) -> None:

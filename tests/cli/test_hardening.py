@@ -134,6 +134,47 @@ def test_an_interrupt_is_honoured_at_once_while_a_solver_runs_in_c(
     assert not [p for p in workers if _alive(p)], "the workers stopped with the run"
 
 
+RUN_SLOW = RUN_BLOCKING.replace("blocking-v1", "slow-v1").replace("BlockingPlanner", "SlowPlanner")
+"""The CLI with the ``slow`` test planner (0.2 s a plan) registered."""
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stopped_fresh_run_keeps_its_finished_runs_for_resume(
+    tmp_path: Path, signum: int
+) -> None:
+    """Stopped after some runs: they are kept, the experiment is 'interrupted', the message
+    says how to continue, and --resume runs only the missing ones."""
+    out = tmp_path / "res"
+    db = out / "results.sqlite"
+    args = ["run", "--planners", "slow", "--subjects", "DEMO01,DEMO02", "--no-progress",
+            "--no-report", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-c", RUN_SLOW, *args], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while _run_count(db) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    with ResultsStore(db) as store:
+        exps = store.experiments(include_incomplete=True)
+        stored = len(store.runs(int(exps.id[0])))
+    assert exps.status.tolist() == ["interrupted"]
+    assert 3 <= stored < 10, f"the signal should land mid-run: {stored} of 10 runs stored"
+    lines = err.strip().splitlines()
+    assert lines == [
+        f"trajbench: error: interrupted; experiment 1 kept as 'interrupted' with {stored} of 10 "
+        "runs; `trajbench run --resume` with the same options continues it"
+    ], err
+    resumed = subprocess.run([sys.executable, "-c", RUN_SLOW, *args, "--resume"], cwd=REPO,
+                             capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    with ResultsStore(db) as store:
+        runs = store.runs(store.latest_experiment())
+        assert store.experiments(include_incomplete=True).status.tolist() == ["complete"]
+    assert len(runs) == 10 and not runs.duplicated(["trial", "planner", "seed"]).any()
+
+
 def test_an_interrupt_reported_as_a_solver_failure_is_not_recorded_as_a_status() -> None:
     """CasADi turns a Ctrl-C into a failed solve; the planner base class re-raises it."""
     from tests.planners.crash_planner import BlockingPlanner
@@ -162,7 +203,7 @@ def test_an_interrupted_resume_says_the_experiment_is_kept(tmp_path: Path) -> No
     def stop(record: object) -> None:
         raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt, match="kept as 'interrupted' with 3 runs") as info:
+    with pytest.raises(KeyboardInterrupt, match="kept as 'interrupted' with 3 of 5 runs") as info:
         run_experiment(config, tmp_path, progress=False, resume=True, on_record=stop)
     assert "removed" not in str(info.value)
     with ResultsStore(db) as store:
