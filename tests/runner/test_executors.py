@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import shutil
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -97,6 +102,81 @@ def test_another_worker_is_started_exactly_when_it_ends_the_batch_sooner() -> No
     assert not growth.worth_another(2, 9, [0.1])  # 0.9 s < 1.0 s with two workers
     assert growth.worth_another(1, 2, [0.9])  # a running task counts at its elapsed time
     assert not growth.worth_another(1, 0, [9.9]), "nothing waits"
+
+
+RAY_CLI = "from ray.scripts.scripts import main; main()"
+"""Ray's ``ray`` command, run by this interpreter (so that the cluster's workers use it)."""
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _processes_mentioning(text: str) -> set[int]:
+    """Pids whose command line holds ``text``, with all their descendants (from /proc)."""
+    parents: dict[int, int] = {}
+    found = set()
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            cmdline = (proc / "cmdline").read_bytes().decode(errors="replace")
+            parents[int(proc.name)] = int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        if text in cmdline:
+            found.add(int(proc.name))
+    grown = True
+    while grown:
+        more = {pid for pid, ppid in parents.items() if ppid in found} - found
+        found |= more
+        grown = bool(more)
+    return found
+
+
+def _stop(pids: set[int]) -> None:
+    """SIGTERM, then SIGKILL after 10 s, to exactly these processes."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in pids:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, sig)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and any(Path(f"/proc/{p}").exists() for p in pids):
+            time.sleep(0.2)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_cluster_recipe_on_a_local_ray_head(serial_results: Path, tmp_path: Path) -> None:
+    """docs/sweeps.md's recipe: `ray start --head`, then `trajbench run --executor ray` with
+    Ray's own RAY_ADDRESS (no --ray-address): the cluster's results equal the serial ones."""
+    pytest.importorskip("ray")
+    temp = tempfile.mkdtemp(prefix="tbray", dir="/tmp")  # short: Ray's socket paths are bounded
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    env.pop("RAY_ADDRESS", None)
+    try:
+        started = subprocess.run(
+            [sys.executable, "-c", RAY_CLI, "start", "--head", f"--port={_free_port()}",
+             "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats",
+             f"--temp-dir={temp}", f"--ray-client-server-port={_free_port()}",
+             f"--dashboard-port={_free_port()}"],
+            capture_output=True, text=True, timeout=RESUME_TIMEOUT_S, env=env,
+        )  # fmt: skip
+        found = re.search(r"ray start --address='([^']+)'", started.stdout + started.stderr)
+        assert started.returncode == 0 and found, started.stdout + started.stderr
+        out = tmp_path / "cluster"
+        ran = subprocess.run(
+            [sys.executable, "-m", "trajbench.cli", "run", "--planners", ",".join(FAST),
+             "--subjects", "DEMO01,DEMO02", "--executor", "ray", "--no-progress", "--no-report",
+             "--out", str(out)],
+            cwd=REPO, capture_output=True, text=True, timeout=RESUME_TIMEOUT_S,
+            env={**env, "RAY_ADDRESS": found[1]},
+        )  # fmt: skip
+        assert ran.returncode == 0, ran.stderr[-2000:]
+        _assert_same(serial_results, out / "results.sqlite")
+    finally:
+        _stop(_processes_mentioning(temp))
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 @pytest.fixture
