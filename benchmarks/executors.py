@@ -1,8 +1,13 @@
 """Executor benchmark: speed-up of 2 workers over 1, and per-task overhead of Ray vs the pool.
 
     python benchmarks/executors.py [--planners all] [--dataset demo] [--skip-ray]
+    python benchmarks/executors.py --small-only [--repeats 7]
 
 Prints:
+- a small job (quintic on one demo subject, 5 runs, as `trajbench run` with 1 or 2 workers):
+  median wall time in this process, with one isolated worker, with 2 workers started as the
+  work asks (the pool's policy) and with 2 workers started at once (the policy before it), the
+  executors interleaved in each repeat;
 - wall time of the same experiment with 1 and 2 local workers, and the speed-up (target: at
   least 1.7x on a 2-core machine), plus Ray with 2 CPUs;
 - the machine's own ceiling for that work: two independent serial copies run at once;
@@ -16,15 +21,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
-from trajbench.executors import Executor, LocalExecutor, RayExecutor
+from trajbench.executors import Executor, Growth, LocalExecutor, RayExecutor
 from trajbench.experiment import ExperimentConfig
 from trajbench.runner import run_experiment
 from trajbench.store import ResultsStore
@@ -65,6 +72,43 @@ def trajectories(db: Path) -> dict[tuple[str, str, int], np.ndarray]:
         }
 
 
+class AtOnce(Growth):
+    """The pool's policy before workers were started as the work asks: every worker at once."""
+
+    def worth_another(
+        self, workers: int, starting: int, waiting: int, running: Sequence[float]
+    ) -> bool:
+        """Always, while a task waits."""
+        return waiting > 0
+
+
+class EagerPool(LocalExecutor):
+    """A pool that starts all its workers at once."""
+
+    growth = AtOnce
+
+
+def small_job(repeats: int) -> None:
+    """Median wall time [s] of a 5-run job with each local executor, interleaved per repeat."""
+    config = ExperimentConfig(planners=("quintic",), subjects=("DEMO01",))
+    executors: list[tuple[str, Executor]] = [
+        ("in this process", LocalExecutor(1)),
+        ("1 isolated worker (trajbench run)", LocalExecutor(1, isolated=True)),
+        ("2 workers, started as asked", LocalExecutor(2)),
+        ("2 workers, started at once", EagerPool(2)),
+    ]
+    times: dict[str, list[float]] = {label: [] for label, _ in executors}
+    for _ in range(repeats):
+        for label, executor in executors:
+            times[label].append(timed_run(config, executor)[0])
+    print(f"\nsmall job: quintic on DEMO01 (5 runs), median of {repeats}, interleaved")
+    one = statistics.median(times["1 isolated worker (trajbench run)"])
+    for label, values in times.items():
+        median = statistics.median(values)
+        print(f"  {label:34s}: {median:5.2f} s  ({median / one:.2f}x one isolated worker; "
+              f"range {min(values):.2f}-{max(values):.2f} s)")  # fmt: skip
+
+
 def main() -> None:
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -72,6 +116,8 @@ def main() -> None:
     parser.add_argument("--dataset", default="demo")
     parser.add_argument("--skip-ray", action="store_true")
     parser.add_argument("--overhead-only", action="store_true", help="only the per-task overhead")
+    parser.add_argument("--small-only", action="store_true", help="only the small job")
+    parser.add_argument("--repeats", type=int, default=7, help="repeats of the small job")
     shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "ue_adl"
     parser.add_argument(
         "--tiny-dataset",
@@ -81,6 +127,9 @@ def main() -> None:
     args = parser.parse_args()
     config = ExperimentConfig(planners=tuple(args.planners.split(",")), dataset=args.dataset)
 
+    if args.small_only:
+        small_job(args.repeats)
+        return
     if args.overhead_only:
         overhead(args.tiny_dataset, skip_ray=args.skip_ray)
         return
@@ -104,6 +153,7 @@ def main() -> None:
         print(f"  ray (2)  : {tr:8.1f} s   speed-up {t1 / tr:.2f}x; identical: {same_ray}")
 
     overhead(args.tiny_dataset, skip_ray=args.skip_ray)
+    small_job(args.repeats)
 
 
 def overhead(dataset: str, *, skip_ray: bool) -> None:

@@ -120,16 +120,19 @@ class Growth:
         self.total_s += seconds
         self.count += 1
 
-    def worth_another(self, workers: int, waiting: int, running: Sequence[float]) -> bool:
+    def worth_another(
+        self, workers: int, starting: int, waiting: int, running: Sequence[float]
+    ) -> bool:
         """Whether one more worker ends the batch sooner.
 
         Args:
             workers: workers started.
+            starting: of these, the ones not ready yet (none is added while one starts).
             waiting: tasks not started yet.
             running: elapsed times of the tasks running now [s].
         """
         n = self.count + len(running)
-        if self.startup_s is None or not waiting or not n:
+        if starting or self.startup_s is None or not waiting or not n:
             return False
         mean_s = (self.total_s + sum(running)) / n
         return waiting * mean_s > self.startup_s * workers
@@ -179,6 +182,9 @@ class LocalExecutor:
             runs in C) and a crash of a task is retried; ``trajbench run`` does so. About a
             second of start-up.
     """
+
+    growth: type[Growth] = Growth
+    """When another worker is started (a benchmark swaps in a policy that starts all at once)."""
 
     def __init__(
         self, workers: int = 1, *, max_retries: int = DEFAULT_MAX_RETRIES, isolated: bool = False
@@ -234,7 +240,7 @@ class LocalExecutor:
         dies; the tasks in flight on a worker that dies go to ``suspects``."""
         with contextlib.ExitStack() as stack:
             workers: list[_Worker[T, R]] = []
-            growth = Growth()
+            growth = self.growth()
             broken = False
 
             def add_worker() -> None:
@@ -292,8 +298,9 @@ class LocalExecutor:
                 if (
                     not broken
                     and len(workers) < self.workers
-                    and len(ready) == len(workers)
-                    and growth.worth_another(len(workers), waiting, running)
+                    and growth.worth_another(
+                        len(workers), len(workers) - len(ready), waiting, running
+                    )
                 ):
                     add_worker()
                 # refill before handing results back, so that no worker waits on the caller

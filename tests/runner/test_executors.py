@@ -93,15 +93,16 @@ def test_long_tasks_start_the_second_worker_before_the_first_task_ends() -> None
 def test_another_worker_is_started_exactly_when_it_ends_the_batch_sooner() -> None:
     """R > S w: waiting tasks x mean task time against the start-up times the workers."""
     growth = Growth()
-    assert not growth.worth_another(1, 10, [5.0]), "start-up not measured yet"
+    assert not growth.worth_another(1, 0, 10, [5.0]), "start-up not measured yet"
     growth.started(0.5)
     growth.started(9.0)  # the first worker's start-up is the estimate
     growth.finished(0.1)
-    assert not growth.worth_another(1, 4, [0.1])  # 0.4 s of work < 0.5 s
-    assert growth.worth_another(1, 6, [0.1])  # 0.6 s > 0.5 s
-    assert not growth.worth_another(2, 9, [0.1])  # 0.9 s < 1.0 s with two workers
-    assert growth.worth_another(1, 2, [0.9])  # a running task counts at its elapsed time
-    assert not growth.worth_another(1, 0, [9.9]), "nothing waits"
+    assert not growth.worth_another(1, 0, 4, [0.1])  # 0.4 s of work < 0.5 s
+    assert growth.worth_another(1, 0, 6, [0.1])  # 0.6 s > 0.5 s
+    assert not growth.worth_another(2, 1, 6, [0.1]), "one worker starts at a time"
+    assert not growth.worth_another(2, 0, 9, [0.1])  # 0.9 s < 1.0 s with two workers
+    assert growth.worth_another(1, 0, 2, [0.9])  # a running task counts at its elapsed time
+    assert not growth.worth_another(1, 0, 0, [9.9]), "nothing waits"
 
 
 RAY_CLI = "from ray.scripts.scripts import main; main()"
