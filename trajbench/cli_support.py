@@ -52,9 +52,10 @@ def echo_warnings() -> None:
 
 
 def one_line(text: str) -> str:
-    """``text`` with every control or line-breaking character escaped (``\n`` as ``\\n``,
-    ESC as ``\\x1b``, U+2028 as ``\\u2028``), so that a message stays one line whatever the
-    names it quotes (a file name may hold a newline or a terminal escape)."""
+    """``text`` with every control or line-breaking character escaped (a newline as the two
+    characters backslash and n, ESC as backslash x1b, U+2028 as backslash u2028), so that a
+    message stays one line whatever the names it quotes (a file name may hold a newline or a
+    terminal escape)."""
     return "".join(
         c.encode("unicode_escape").decode("ascii")
         if unicodedata.category(c) in ("Cc", "Zl", "Zp")

@@ -11,7 +11,6 @@ from typing import Self
 
 from trajbench.errors import InputError
 
-
 MAX_DURATION_S = 366 * 86400.0
 """Longest ``--duration-s`` [s]: 366 days (serving longer is serving until stopped, the default;
 a time beyond the clock's range, such as 1e308 s, cannot be scheduled)."""
