@@ -14,6 +14,7 @@ import logging
 import os
 import sqlite3
 import sys
+import unicodedata
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -36,7 +37,8 @@ class WarningEcho(logging.Handler):
     def emit(self, record: logging.LogRecord) -> None:
         """Print one record."""
         try:
-            click.echo(f"trajbench: warning: {' '.join(record.getMessage().split())}", err=True)
+            text = one_line(" ".join(record.getMessage().split()))
+            click.echo(f"trajbench: warning: {text}", err=True)
         except Exception:
             self.handleError(record)
 
@@ -49,8 +51,21 @@ def echo_warnings() -> None:
         logger.addHandler(handler)
 
 
+def one_line(text: str) -> str:
+    """``text`` with every control or line-breaking character escaped (a newline as the two
+    characters backslash and n, ESC as backslash x1b, U+2028 as backslash u2028), so that a
+    message stays one line whatever the names it quotes (a file name may hold a newline or a
+    terminal escape)."""
+    return "".join(
+        c.encode("unicode_escape").decode("ascii")
+        if unicodedata.category(c) in ("Cc", "Zl", "Zp")
+        else c
+        for c in text
+    )
+
+
 def _fail(message: str, code: int) -> None:
-    click.echo(f"trajbench: error: {message}", err=True)
+    click.echo(f"trajbench: error: {one_line(message)}", err=True)
     sys.exit(code)
 
 
@@ -88,6 +103,21 @@ def exit_if_failed(failed: int, total: int, what: str) -> None:
         sys.exit(EXIT_FAILED)
 
 
+def check_output(path: str | Path) -> Path:
+    """A command's ``--out`` file, checked before any work: its folder must exist (a file output
+    never creates folders; a results folder does, see ``run --out``).
+
+    Raises:
+        InputError: when the folder does not exist, or ``path`` is a folder.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder; give a file name", source=str(path), field="out")
+    if not path.parent.is_dir():
+        raise InputError(f"the folder {path.parent} does not exist", source=str(path), field="out")
+    return path
+
+
 def write_output(path: str | Path, text: str) -> Path:
     """Write a command's output file whole (a temporary file renamed into place, so a failed
     write leaves no partial file).
@@ -95,11 +125,7 @@ def write_output(path: str | Path, text: str) -> Path:
     Raises:
         InputError: when the folder does not exist or is not writable, or ``path`` is a folder.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise InputError("is a folder; give a file name", source=str(path), field="out")
-    if not path.parent.is_dir():
-        raise InputError(f"the folder {path.parent} does not exist", source=str(path), field="out")
+    path = check_output(path)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         tmp.write_text(text, encoding="utf-8")

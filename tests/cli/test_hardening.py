@@ -4,6 +4,7 @@ documented exit code), no input is ignored, and nothing that is not ours is touc
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -133,6 +134,47 @@ def test_an_interrupt_is_honoured_at_once_while_a_solver_runs_in_c(
     assert not [p for p in workers if _alive(p)], "the workers stopped with the run"
 
 
+RUN_SLOW = RUN_BLOCKING.replace("blocking-v1", "slow-v1").replace("BlockingPlanner", "SlowPlanner")
+"""The CLI with the ``slow`` test planner (0.2 s a plan) registered."""
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stopped_fresh_run_keeps_its_finished_runs_for_resume(
+    tmp_path: Path, signum: int
+) -> None:
+    """Stopped after some runs: they are kept, the experiment is 'interrupted', the message
+    says how to continue, and --resume runs only the missing ones."""
+    out = tmp_path / "res"
+    db = out / "results.sqlite"
+    args = ["run", "--planners", "slow", "--subjects", "DEMO01,DEMO02", "--no-progress",
+            "--no-report", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-c", RUN_SLOW, *args], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while _run_count(db) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    with ResultsStore(db) as store:
+        exps = store.experiments(include_incomplete=True)
+        stored = len(store.runs(int(exps.id[0])))
+    assert exps.status.tolist() == ["interrupted"]
+    assert 3 <= stored < 10, f"the signal should land mid-run: {stored} of 10 runs stored"
+    lines = err.strip().splitlines()
+    assert lines == [
+        f"trajbench: error: interrupted; experiment 1 kept as 'interrupted' with {stored} of 10 "
+        "runs; `trajbench run --resume` with the same options continues it"
+    ], err
+    resumed = subprocess.run([sys.executable, "-c", RUN_SLOW, *args, "--resume"], cwd=REPO,
+                             capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    with ResultsStore(db) as store:
+        runs = store.runs(store.latest_experiment())
+        assert store.experiments(include_incomplete=True).status.tolist() == ["complete"]
+    assert len(runs) == 10 and not runs.duplicated(["trial", "planner", "seed"]).any()
+
+
 def test_an_interrupt_reported_as_a_solver_failure_is_not_recorded_as_a_status() -> None:
     """CasADi turns a Ctrl-C into a failed solve; the planner base class re-raises it."""
     from tests.planners.crash_planner import BlockingPlanner
@@ -161,7 +203,7 @@ def test_an_interrupted_resume_says_the_experiment_is_kept(tmp_path: Path) -> No
     def stop(record: object) -> None:
         raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt, match="kept as 'interrupted' with 3 runs") as info:
+    with pytest.raises(KeyboardInterrupt, match="kept as 'interrupted' with 3 of 5 runs") as info:
         run_experiment(config, tmp_path, progress=False, resume=True, on_record=stop)
     assert "removed" not in str(info.value)
     with ResultsStore(db) as store:
@@ -179,6 +221,51 @@ def test_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
     while time.monotonic() < deadline and any(_alive(p) for p in workers):
         time.sleep(0.1)
     assert not [p for p in workers if _alive(p)], "pool workers outlived their parent"
+
+
+def _run_count(db: Path) -> int:
+    try:
+        with sqlite3.connect(db, timeout=1) as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM run").fetchone()[0])
+    except sqlite3.Error:
+        return 0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_workers_die_with_a_parent_killed_while_they_start(tmp_path: Path, workers: str) -> None:
+    """SIGKILL while the first worker is still importing, before any run is stored: the worker
+    and multiprocessing's resource tracker end within a few seconds, not minutes."""
+    out = tmp_path / "res"
+    proc = subprocess.Popen([sys.executable, "-m", "trajbench.cli", *Q, "--workers", workers,
+                             "--out", str(out)], cwd=REPO, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    family: set[int] = set()
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline and proc.poll() is None:
+        family |= _children(proc.pid)
+        spawned = [p for p in family if b"spawn_main" in _cmdline(p)]
+        if spawned:
+            break
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait(timeout=10)
+    assert spawned, "no worker was started"
+    assert _run_count(out / "results.sqlite") == 0, "killed before the first run was stored"
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(_alive(p) for p in family):
+        time.sleep(0.1)
+    left = [_cmdline(p).decode(errors="replace") for p in family if _alive(p)]
+    for pid in (p for p in family if _alive(p)):  # leave no process behind a failed test
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"outlived their killed parent: {left}"
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+    except OSError:
+        return b""
 
 
 def test_an_overconstrained_optimum_is_refused_before_it_is_solved() -> None:
@@ -447,3 +534,157 @@ def test_ray_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
     while time.monotonic() < deadline and any(_alive(p) for p in family):
         time.sleep(1.0)
     assert not [p for p in family if _alive(p)], "Ray's processes outlived their driver"
+
+
+# -- refused before any work -------------------------------------------------------------------
+
+UE_ADL = Path("/work/shared/data/ue_adl")
+"""The UE-ADL recordings (raw markers and static trials), where this machine has them."""
+
+needs_ue_adl = pytest.mark.skipif(not UE_ADL.is_dir(), reason="needs the UE-ADL recordings")
+
+
+def test_validate_link_without_a_link_is_refused_before_planning(tmp_path: Path) -> None:
+    assert_refused((*Q, "--validate", "link"), tmp_path / "n47", "--link", "udp://")
+
+
+@needs_ue_adl
+@pytest.mark.parametrize(
+    ("out", "words"),
+    [("missing/a.csv", ("missing", "does not exist")), ("a.txt", ("a.txt", ".csv or .xlsx"))],
+    ids=["missing-folder", "bad-suffix"],
+)
+def test_angles_into_an_unusable_out_is_one_line_before_work(
+    tmp_path: Path, out: str, words: tuple[str, ...]
+) -> None:
+    """The output is checked first: with a marker file that does not exist either, the error
+    is about the output."""
+    subject = UE_ADL / "ADL001"
+    for markers in (subject / "ADL001AR1.csv", tmp_path / "no-such-trial.csv"):
+        code, err = invoke("data", "angles", str(markers), "--markerset", "ue_adl",
+                           "--static", str(subject / "ADL001_static.csv"),
+                           "--out", str(tmp_path / out))  # fmt: skip
+        assert code == 2, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("trajbench: error:"), err
+        assert all(w in lines[0] for w in words) and "field out" in lines[0], err
+        assert list(tmp_path.iterdir()) == [], "nothing written"
+
+
+@needs_ue_adl
+def test_a_static_trial_of_another_subject_is_named_as_the_likely_cause(tmp_path: Path) -> None:
+    """ADL001's trial with ADL002's static trial: the forearm cluster is off in every frame."""
+    out = tmp_path / "a.csv"
+    code, err = invoke("data", "angles", str(UE_ADL / "ADL001" / "ADL001AR1.csv"),
+                       "--markerset", "ue_adl",
+                       "--static", str(UE_ADL / "ADL002" / "ADL002_static.csv"),
+                       "--out", str(out))  # fmt: skip
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "static trial is likely of another subject" in lines[0], err
+    found = re.search(r"segment lengths differ by up to (\d+) mm \(forearm (\d+) mm here, "
+                      r"(\d+) mm in the static trial", lines[0])  # fmt: skip
+    assert found, err
+    assert int(found[1]) > 10 and abs(abs(int(found[2]) - int(found[3])) - int(found[1])) <= 1, err
+    assert not out.exists()
+
+
+def test_a_huge_table_is_refused_by_its_size_before_it_is_read(tmp_path: Path) -> None:
+    from trajbench.data.rawtable import MAX_TABLE_BYTES
+
+    big = tmp_path / "big.csv"
+    with big.open("wb") as fh:
+        fh.truncate(2**30)  # sparse: a gigabyte of NUL bytes, no disk used
+    args = ("run", "--planners", "quintic", "--dataset", str(big), "--no-progress")
+    line = assert_refused(args, tmp_path / "out", "big.csv", "1.0 GiB", "64.0 MiB")
+    assert str(MAX_TABLE_BYTES) in line
+
+
+def test_binary_content_in_a_table_is_one_line(tmp_path: Path) -> None:
+    table = tmp_path / "nul.csv"
+    table.write_bytes(b"\0" * 200_000)  # one line longer than the csv module's field limit
+    args = ("run", "--planners", "quintic", "--dataset", str(table), "--no-progress")
+    assert_refused(args, tmp_path / "out", "nul.csv", "line 1", "not a line of a CSV table")
+
+
+@pytest.mark.parametrize("command", ["serve", "proxy"])
+def test_a_link_duration_beyond_the_bound_is_one_line(tmp_path: Path, command: str) -> None:
+    from trajbench.validate.link.service import MAX_DURATION_S, check_duration
+
+    assert check_duration(MAX_DURATION_S) == MAX_DURATION_S
+    with pytest.raises(InputError, match="366 days"):
+        check_duration(MAX_DURATION_S + 1.0)
+
+    key = tmp_path / "key"
+    key.write_text("00" * 32)
+    key.chmod(0o600)
+    extra = (
+        ("--key-file", str(key), "--port", "0")
+        if command == "serve"
+        else ("--listen", "127.0.0.1:0", "--target", "127.0.0.1:9")
+    )
+    code, err = invoke("robot", command, *extra, "--duration-s", "1e308")
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "duration-s" in lines[0], err
+    assert f"{MAX_DURATION_S:.0f} s" in lines[0], err
+
+
+def test_compare_takes_a_comma_separated_string_as_the_cli_does(tmp_path: Path) -> None:
+    import trajbench
+
+    result = trajbench.compare("demo", planners="quintic", subjects="DEMO01", out=tmp_path / "r")
+    assert list(result.summary.index) == ["quintic"]
+    assert {(trial.split("/")[0], planner) for trial, planner, _ in result.plans} == {
+        ("DEMO01", "quintic")
+    }
+    two = trajbench.compare("demo", planners="quintic, spline", subjects=["DEMO01"],
+                            out=tmp_path / "r2")  # fmt: skip
+    assert sorted(two.summary.index) == ["quintic", "spline"]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"planners": 5}, "planners"),
+        ({"planners": ["quintic", None]}, "planners"),
+        ({"planners": b"quintic"}, "planners"),
+        ({"planners": []}, "planners"),
+        ({"subjects": 1}, "subjects"),
+    ],
+    ids=["int", "list-with-none", "bytes", "empty", "int-subjects"],
+)
+def test_compare_refuses_ids_of_another_type(
+    tmp_path: Path, kwargs: dict[str, object], field: str
+) -> None:
+    import trajbench
+
+    with pytest.raises(InputError, match=f"field {field}"):
+        trajbench.compare("demo", out=tmp_path / "r", **kwargs)  # type: ignore[arg-type]
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "shown"),
+    [("a\nb.csv", "a\\nb.csv"), ("a\rb.csv", "a\\rb.csv"), ("a\x1b[31mb.csv", "a\\x1b[31mb.csv"),
+     ("a\u2028b.csv", "a\\u2028b.csv"), ("é\tb.csv", "é\\tb.csv")],
+    ids=["newline", "carriage-return", "terminal-escape", "line-separator", "tab"],
+)  # fmt: skip
+@pytest.mark.parametrize("command", ["run", "export", "angles"])
+def test_a_path_with_control_characters_is_escaped_in_the_one_error_line(
+    tmp_path: Path, name: str, shown: str, command: str
+) -> None:
+    missing = str(tmp_path / name)
+    args = {
+        "run": ("run", "--planners", "quintic", "--dataset", missing, "--no-progress",
+                "--out", str(tmp_path / "o")),
+        "export": ("export", missing),
+        "angles": ("data", "angles", str(tmp_path / "m.csv"), "--markerset", "ue_adl",
+                   "--out", str(tmp_path / name / "a.csv")),
+    }[command]  # fmt: skip
+    code, err = invoke(*args)
+    assert code == 2, err
+    assert err.endswith("\n") and err.count("\n") == 1, f"one line: {err!r}"
+    assert err.startswith("trajbench: error:") and shown in err, err
+    assert not any(c in err[:-1] for c in "\n\r\x1b\u2028\t"), repr(err)
