@@ -64,7 +64,7 @@ def test_reward_overrides_reach_the_config() -> None:
     assert info.value.field == "ppo.reward.w_jerk"
     with pytest.raises(InputError, match="variant 'reconstructed' does not use"):
         registry.make("ppo", variant="reconstructed", paper_reward={"lam": 0.2})
-    with pytest.raises(InputError, match="unknown reward fields"):
+    with pytest.raises(InputError, match="ppo.reward.w_bogus: is not a setting"):
         registry.make("ppo", variant="reconstructed", reward={"w_bogus": 1.0})
 
 
