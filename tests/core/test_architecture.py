@@ -131,3 +131,24 @@ def test_tests_mirror_the_package() -> None:
     assert flat == [], f"move these into their stage's folder: {flat}"
     stages = {p.name for p in (REPO / "tests").iterdir() if p.is_dir() and p.name != "__pycache__"}
     assert {"core", "data", "planners", "metrics", "validate", "report", "runner", "cli"} <= stages
+
+
+PLANNER_HELPERS = {"trajbench.planners", "trajbench.planners.base", "trajbench.planners.grid",
+                   "trajbench.planners.feasibility"}  # fmt: skip
+"""Modules of ``planners/`` that are shared helpers, not planners."""
+
+
+@pytest.mark.parametrize("module", ["trajbench.optimum", "trajbench.minjerk"])
+def test_the_jerk_optimum_needs_no_planner(module: str) -> None:
+    """The minimum-jerk solver sits below both casadi-minjerk and the jerk-cost ratios: neither
+    it nor the ratios reach a planner module, directly or through another module."""
+    seen, todo = set(), [module]
+    while todo:
+        for target in GRAPH[todo.pop()] - seen:
+            seen.add(target)
+            todo.append(target)
+    planners = sorted(
+        m for m in seen if m.startswith("trajbench.planners") and m not in PLANNER_HELPERS
+    )
+    assert planners == [], f"{module} reaches planner modules {planners}"
+    assert "trajbench.minjerk" in GRAPH["trajbench.planners.casadi_minjerk"]

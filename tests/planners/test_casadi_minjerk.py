@@ -11,15 +11,15 @@ from numpy.testing import assert_allclose
 from tests.helpers import drinking_like_keypoints
 from trajbench.checks import describe_limit_violations, keypoint_errors
 from trajbench.curves import jerk_cost, reference_spline
-from trajbench.errors import InputError
-from trajbench.planners.casadi_minjerk import (
+from trajbench.errors import InputError, PlanFailure
+from trajbench.minjerk import (
     QP_SOLVERS,
-    CasadiMinJerkPlanner,
     box_qp_residual,
     optimal_jerk_cost,
     polish_box_qp,
     solve_min_jerk,
 )
+from trajbench.planners.casadi_minjerk import CasadiMinJerkPlanner
 from trajbench.planners.quintic import QuinticPlanner, RestToRestQuinticPlanner
 from trajbench.planners.spline import SplinePlanner
 from trajbench.types import Keypoints, Status, Trajectory
@@ -208,13 +208,18 @@ def test_unreachable_speed_is_infeasible_with_a_reason(limits) -> None:
 
 
 def test_solver_detected_infeasibility_is_a_status(limits) -> None:
-    """Velocity alone is reachable but the jerk limit is not: IPOPT proves infeasibility."""
+    """Velocity alone is reachable but the jerk limit is not: unscreened, IPOPT proves it."""
     kp = small_keypoints()
     free = solve_min_jerk(kp, limits)
     tight = replace(limits, j_max=np.abs(free.u).max(axis=0) * 0.05)
+    with pytest.raises(PlanFailure) as err:
+        solve_min_jerk(kp, tight, screen=False)
+    assert err.value.status is Status.INFEASIBLE, err.value
+    assert "Infeasible_Problem_Detected" in str(err.value)
     result = CasadiMinJerkPlanner().plan(kp, tight, rng=np.random.default_rng(0))
     assert result.status is Status.INFEASIBLE, result.message
-    assert "Infeasible_Problem_Detected" in result.message
+    assert result.info["feasibility"] == "bound", "screened before any solver"
+    assert "jerk of at least" in result.message and "divided difference" in result.message
 
 
 def test_keypoint_outside_range_of_motion_is_infeasible(limits) -> None:
