@@ -572,7 +572,29 @@ def overconstrained_reason(n_keypoints: int, n_samples: int, rest_acceleration: 
     )
 
 
-def divided_differences(tau: NDArray, end_multiplicity: int) -> dict[int, sp.csr_matrix]:
+@dataclass(frozen=True)
+class DividedDifferences:
+    """Divided differences of one order r over consecutive nodes, as weights of the values.
+
+    Attributes:
+        weights: shape (M, r + 1), row i's weights of the keypoint values ``columns[i]``
+            (a keypoint repeated as an end node has its weights summed onto one column).
+        columns: keypoint indices, shape (M, r + 1), non-decreasing along a row.
+    """
+
+    weights: NDArray
+    columns: NDArray
+
+    def __call__(self, q: NDArray) -> NDArray:
+        """f[z_i .. z_{i+r}] of the keypoint values q (K, J), shape (M, J)."""
+        return np.einsum("ms,msj->mj", self.weights, q[self.columns])
+
+    def abs_sum(self) -> NDArray:
+        """Σ|w| of each row, shape (M,): how far a tolerance δ per value can move it, over δ."""
+        return np.abs(self.weights).sum(axis=1)
+
+
+def divided_differences(tau: NDArray, end_multiplicity: int) -> dict[int, DividedDifferences]:
     """The divided differences of order 1..3 over consecutive nodes, as weights of the values.
 
     The nodes are the keypoint times with each end repeated ``end_multiplicity`` times (the end
@@ -586,16 +608,13 @@ def divided_differences(tau: NDArray, end_multiplicity: int) -> dict[int, sp.csr
             acceleration).
 
     Returns:
-        Order r -> sparse weights W_r, shape (K + 2 (m - 1) - r, K): row i is
-        f[z_i .. z_{i+r}] = W_r[i] @ q.
+        Order r -> the K + 2 (m - 1) - r divided differences of that order.
     """
-    m = end_multiplicity
     k = tau.shape[0]
-    extra = np.repeat([0, k - 1], m - 1)
-    idx = np.sort(np.concatenate([np.arange(k), extra]))  # keypoint index of every node
-    z = tau[idx]
+    idx = np.sort(np.concatenate([np.arange(k), np.repeat([0, k - 1], end_multiplicity - 1)]))
+    z = tau[idx]  # the nodes; idx: the keypoint of each
     band = np.ones((idx.shape[0], 1))  # band[i, s]: weight of node i + s in f[z_i .. z_{i+r}]
-    out: dict[int, sp.csr_matrix] = {}
+    out: dict[int, DividedDifferences] = {}
     for r in range(1, 4):
         rows = idx.shape[0] - r
         if rows <= 0:
@@ -605,12 +624,14 @@ def divided_differences(tau: NDArray, end_multiplicity: int) -> dict[int, sp.csr
         nxt[:, 1:] += band[1 : rows + 1]
         nxt[:, :-1] -= band[:rows]
         confluent = span == 0.0  # only repeated ends: the derivative there is 0
-        nxt = np.where(confluent[:, None], 0.0, nxt / np.where(confluent, 1.0, span)[:, None])
-        band = nxt
+        band = np.where(confluent[:, None], 0.0, nxt / np.where(confluent, 1.0, span)[:, None])
         cols = idx[np.arange(rows)[:, None] + np.arange(r + 1)]
-        out[r] = sp.csr_matrix(
-            (band.ravel(), (np.repeat(np.arange(rows), r + 1), cols.ravel())), shape=(rows, k)
-        )  # duplicate (row, column) entries, the repeated ends, are summed
+        merged = band.copy()
+        for s in range(r, 0, -1):  # a repeated keypoint's weights onto its first column
+            same = cols[:, s] == cols[:, s - 1]
+            merged[same, s - 1] += merged[same, s]
+            merged[same, s] = 0.0
+        out[r] = DividedDifferences(merged, cols)
     return out
 
 
@@ -635,8 +656,8 @@ def divided_difference_reason(
     worst: tuple[float, int, int, int, float] | None = None  # (ratio, r, row, joint, need)
     for r, w in weights.items():
         caps = (limits.v_max, limits.a_max, limits.j_max)[r - 1]
-        slack = tolerance * np.asarray(abs(w).sum(axis=1)).ravel()
-        need = math.factorial(r) * np.maximum(np.abs(w @ q) - slack[:, None], 0.0)
+        slack = tolerance * w.abs_sum()
+        need = math.factorial(r) * np.maximum(np.abs(w(q)) - slack[:, None], 0.0)
         ratio = need / caps
         row, col = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
         if ratio[row, col] > 1.0 + SCREEN_RTOL and (worst is None or ratio[row, col] > worst[0]):
@@ -644,7 +665,7 @@ def divided_difference_reason(
     if worst is None:
         return None
     _, r, i, j, need = worst
-    cols = weights[r][i].indices
+    cols = weights[r].columns[i]
     first, last = int(cols.min()), int(cols.max())
     what, unit = DERIVATIVE_NAMES[r]
     cap = (limits.v_max, limits.a_max, limits.j_max)[r - 1][j]
@@ -780,6 +801,7 @@ def optimal_jerk_cost(
     tolerance: float = DEFAULT_TOLERANCE,
     dt: float = DEFAULT_DT,
     rest_acceleration: bool = True,
+    screen: bool = True,
 ) -> float:
     """The least jerk cost [rad^2/s^5] of a plan through the keypoints within ``tolerance``.
 
@@ -795,6 +817,7 @@ def optimal_jerk_cost(
         dt: sample period [s].
         rest_acceleration: eq. (14)'s zero end accelerations (False: zero end velocity only, the
             optimum to compare a plan with that does not stop its acceleration, e.g. ``spline``).
+        screen: decide feasibility before solving (:func:`solve_min_jerk`).
 
     Raises:
         InputError: for a negative or non-finite tolerance.
@@ -804,7 +827,6 @@ def optimal_jerk_cost(
         raise InputError(
             f"must be a finite number >= 0, got {tolerance!r}", field="tolerance", value=tolerance
         )
-    solution = solve_min_jerk(
-        keypoints, limits, dt=dt, tolerance=float(tolerance), rest_acceleration=rest_acceleration
-    )
+    solution = solve_min_jerk(keypoints, limits, dt=dt, tolerance=float(tolerance),
+                              rest_acceleration=rest_acceleration, screen=screen)  # fmt: skip
     return float(jerk_cost(Trajectory(dt, solution.q)).sum())

@@ -49,8 +49,9 @@ def test_divided_differences_of_a_cubic_are_its_leading_coefficient() -> None:
     tau = np.array([0.0, 0.13, 0.4, 0.41, 0.9, 1.3])
     f = 2.5 * tau**3 - tau**2 + 0.5 * tau + 3.0
     w = divided_differences(tau, 1)
-    assert_allclose(w[3] @ f, 2.5, rtol=1e-12, err_msg="third divided difference")
-    assert_allclose(w[1] @ f, np.diff(f) / np.diff(tau), rtol=1e-12, err_msg="first")
+    assert_allclose(w[3](f[:, None]), 2.5, rtol=1e-12, err_msg="third divided difference")
+    assert_allclose(w[1](f[:, None])[:, 0], np.diff(f) / np.diff(tau), rtol=1e-12,
+                    err_msg="first")  # fmt: skip
 
 
 def test_repeated_ends_use_the_rest_conditions() -> None:
@@ -63,10 +64,10 @@ def test_repeated_ends_use_the_rest_conditions() -> None:
               3: 60 - 360 * dense + 360 * dense**2}  # fmt: skip
     w = divided_differences(tau, 3)
     for r in (1, 2, 3):
-        for row in range(w[r].shape[0]):
-            cols = w[r][row].indices
+        values = w[r](quintic(tau)[:, None])[:, 0] * math.factorial(r)
+        for row, value in enumerate(values):
+            cols = w[r].columns[row]
             inside = (dense >= tau[cols.min()]) & (dense <= tau[cols.max()])
-            value = (w[r][row] @ quintic(tau)).item() * math.factorial(r)
             lo, hi = derivs[r][inside].min(), derivs[r][inside].max()
             assert lo - 1e-9 <= value <= hi + 1e-9, (r, row, value, lo, hi)
 
