@@ -15,6 +15,17 @@ gridpoints only; toppra is given the limits times :data:`LIMIT_MARGIN`, and afte
 sampled plan is checked; if it breaks a limit the grid is refined (twice as dense, up to
 :data:`MAX_REFINEMENTS` times).
 
+The ends. The time-optimal acceleration switches sign within a few samples where the plan
+leaves and reaches rest, and the project's derivative rule measures the first and the last
+sample with a one-sided stencil whose Peano kernel changes sign: the measured acceleration there
+is up to :func:`edge_acceleration_gain` (7/3) times the largest true one over the three end
+intervals (on UE-ADL reach trials 1.5-2.1 times the limit, recorded as LIMIT_VIOLATION, while
+the true peak stayed at 0.99 of it). When the measured end acceleration or velocity exceeds its
+limit, the plan is parameterised again with the acceleration limit divided by that gain at the
+gridpoints within :data:`END_SAMPLES` samples of either end, which bounds the measured value by
+the limit times :data:`LIMIT_MARGIN` (a margin in the parameterisation, only where the rule
+needs it; plans that meet their limits are unchanged).
+
 Modes. By default the plan is time-optimal (``keeps_duration`` False; on UE-ADL it takes about a
 third of the human's time). With ``hold_duration=True`` the time-optimal plan is slowed down
 uniformly to the human's duration T: q(t) = q_opt(t T_min / T), which scales velocities by
@@ -30,6 +41,7 @@ also recorded as ``info["max_keypoint_error_at_passage"]``.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from typing import Any, ClassVar
@@ -45,7 +57,7 @@ from trajbench.errors import PlanFailure
 from trajbench.planners.base import DEFAULT_DT, Planner, PlanOutput
 from trajbench.planners.feasibility import checked_time_scale, range_of_motion_reason
 from trajbench.planners.grid import plan_sample_times
-from trajbench.types import Keypoints, Limits, Status, Trajectory
+from trajbench.types import Keypoints, Limits, Status, Trajectory, finite_differences
 
 GRID_PER_SECOND = 50.0
 """Uniform gridpoints per second of the human's time (the path parameter)."""
@@ -63,6 +75,10 @@ MAX_REFINEMENTS = 2
 MAX_TIME_SCALE = 10.0
 """Default longest plan, as a multiple of the human's duration, before reporting INFEASIBLE."""
 
+END_SAMPLES = 3
+"""Samples at either end of the plan whose gridpoints get the end margin: the one-sided stencil
+reads samples 0..3, plus one for the interval that crosses into them."""
+
 KEYPOINT_TOL = 5e-4
 """Keypoint tolerance [rad] at the plan's passage times (sampling of the retimed path at dt)."""
 
@@ -72,6 +88,88 @@ _RETURN_STATUS = {
 }
 
 logging.getLogger("toppra").setLevel(logging.ERROR)  # toppra logs every solve at INFO
+
+
+@functools.cache
+def edge_acceleration_gain() -> float:
+    """Worst-case ratio of the measured acceleration at an end sample to the largest true one
+    over the samples its stencil reads.
+
+    The measured value is sum_m w_m q_m = the integral of K(s) a(s) ds with the Peano kernel
+    K(s) = sum_m w_m (m - s)_+ of the weights w_m (per unit step) on samples m; the integral of
+    |K| is the largest amplification. The rule's one-sided end stencil (2, -5, 4, -1) has a
+    kernel that changes sign: 7/3. Computed from :func:`trajbench.types.finite_differences`
+    applied to unit samples, so that a change of the rule shows here.
+    """
+    weights = finite_differences(np.eye(8), 1.0).qdd[0]
+    reach = int(np.flatnonzero(weights).max())
+    s = np.linspace(0.0, float(reach), 30_001)
+    kernel = sum(w * np.maximum(m - s, 0.0) for m, w in enumerate(weights[: reach + 1]))
+    return float(np.trapezoid(np.abs(kernel), s))
+
+
+class _ScaledPath:
+    """A path whose derivatives are multiplied by ``gain(s)``: a joint acceleration constraint
+    on it is the constraint with its limit divided by the gain (toppra reads only ``dof`` and
+    the derivatives at the gridpoints)."""
+
+    def __init__(self, path: toppra.SplineInterpolator, grid: NDArray, gain: NDArray) -> None:
+        self.path, self.grid, self.gain = path, grid, gain
+        self.dof = path.dof
+
+    def __call__(self, s: NDArray, order: int = 0) -> NDArray:
+        values = np.asarray(self.path(s, order))
+        if order == 0:
+            return values
+        return values * np.interp(s, self.grid, self.gain)[..., None]
+
+
+class _EndMarginAcceleration(toppra_constraint.JointAccelerationConstraint):  # type: ignore[misc]
+    """toppra's joint acceleration constraint with the limit divided by ``gain[i]`` at
+    gridpoint i.
+
+    Args:
+        alim: acceleration bounds [rad/s^2], shape (4, 2).
+        grid: the gridpoints [s of the path], shape (M,).
+        gain: divisor of the limit at each gridpoint, shape (M,), >= 1.
+    """
+
+    def __init__(self, alim: NDArray, grid: NDArray, gain: NDArray) -> None:
+        super().__init__(alim)
+        self._grid, self._gain = grid, gain
+
+    def compute_constraint_params(self, path: Any, gridpoints: NDArray, *args: Any,
+                                  **kwargs: Any) -> Any:  # fmt: skip
+        scaled = _ScaledPath(path, self._grid, self._gain)
+        return super().compute_constraint_params(scaled, gridpoints, *args, **kwargs)
+
+
+def end_limit_reason(trajectory: Trajectory, limits: Limits) -> str | None:
+    """Which limit the first or last sample breaks as measured (no slack), or None."""
+    for label, values, caps in (("velocity", trajectory.qd, limits.v_max),
+                                ("acceleration", trajectory.qdd, limits.a_max)):  # fmt: skip
+        ends = np.abs(values[[0, -1]]) / caps
+        if (ends > 1.0).any():
+            return f"measured end {label} {ends.max():.4g} of its limit"
+    return None
+
+
+def _end_zone(grid: NDArray, t_grid: NDArray, window: float) -> tuple[float, float]:
+    """The path parameters [s] up to and from which a plan is within ``window`` [s] of an end.
+
+    Args:
+        grid: gridpoints [s of the path], shape (M,).
+        t_grid: the plan's times at the gridpoints [s], shape (M,), increasing.
+        window: plan time [s] from either end.
+
+    Returns:
+        (s_lo, s_hi): the first gridpoint past ``window`` from the start and the last before
+        it from the end, so that the interval crossing into the window is inside the zone.
+    """
+    last = grid.shape[0] - 1
+    lo = min(int(np.searchsorted(t_grid, window, side="right")), last)
+    hi = max(int(np.searchsorted(t_grid, t_grid[-1] - window, side="left")) - 1, 0)
+    return float(grid[lo]), float(grid[hi])
 
 
 def clamped_path(keypoints: Keypoints) -> toppra.SplineInterpolator:
@@ -138,14 +236,27 @@ class ToppraPlanner(Planner):
         return {**super().params(), "hold_duration": self.hold_duration,
                 "max_time_scale": self.max_time_scale}  # fmt: skip
 
-    def solve(self, keypoints: Keypoints, limits: Limits, grid: NDArray) -> tuple[Any, NDArray]:
+    def solve(
+        self, keypoints: Keypoints, limits: Limits, grid: NDArray, end_gain: NDArray | None = None
+    ) -> tuple[Any, NDArray]:
         """The time-optimal parameterisation on ``grid``: toppra's trajectory and the gridpoint
-        times [s] (raises PlanFailure when toppra returns None)."""
+        times [s] (raises PlanFailure when toppra returns None).
+
+        Args:
+            keypoints: the keypoints.
+            limits: the joint limits.
+            grid: gridpoints [s of the path], shape (M,).
+            end_gain: divisor of the acceleration limit at each gridpoint, shape (M,); None: 1.
+        """
         vlim = np.stack([-limits.v_max, limits.v_max], axis=1) * LIMIT_MARGIN
         alim = np.stack([-limits.a_max, limits.a_max], axis=1) * LIMIT_MARGIN
+        accel = (
+            toppra_constraint.JointAccelerationConstraint(alim)
+            if end_gain is None
+            else _EndMarginAcceleration(alim, grid, end_gain)
+        )
         instance = toppra_algorithm.TOPPRA(
-            [toppra_constraint.JointVelocityConstraint(vlim),
-             toppra_constraint.JointAccelerationConstraint(alim)],
+            [toppra_constraint.JointVelocityConstraint(vlim), accel],
             clamped_path(keypoints),
             gridpoints=grid,
             parametrizer="ParametrizeConstAccel",
@@ -166,9 +277,14 @@ class ToppraPlanner(Planner):
         if reason:
             raise PlanFailure(Status.INFEASIBLE, reason, {"toppra_return_code": "not started"})
         refinements = 0
+        end_zone: tuple[float, float] | None = None  # s below / above which the margin holds
         while True:
             grid = gridpoints(keypoints, GRID_PER_SECOND * 2.0**refinements)
-            trajectory, t_grid = self.solve(keypoints, limits, grid)
+            gain = None
+            if end_zone is not None:
+                outside = (grid <= end_zone[0]) | (grid >= end_zone[1])
+                gain = np.where(outside, edge_acceleration_gain(), 1.0)
+            trajectory, t_grid = self.solve(keypoints, limits, grid, gain)
             t_min = float(trajectory.duration)
             if t_min > self.max_time_scale * keypoints.duration:
                 raise PlanFailure(
@@ -189,6 +305,9 @@ class ToppraPlanner(Planner):
             slow = t_min / duration  # 1 for the time-optimal plan
             q = trajectory(plan_sample_times(duration, self.dt) * slow)
             traj = Trajectory(self.dt, q)
+            if end_zone is None and end_limit_reason(traj, limits):
+                end_zone = _end_zone(grid, t_grid, END_SAMPLES * self.dt * slow)
+                continue  # the same grid again, with the margin at the ends
             if refinements == MAX_REFINEMENTS or not describe_limit_violations(
                 traj, limits, ("qd", "qdd")
             ):
@@ -198,6 +317,7 @@ class ToppraPlanner(Planner):
         traj = Trajectory(traj.dt, traj.q, keypoint_times=kp_times * traj.duration / duration)
         passage_error = np.abs(traj.at(kp_times * traj.duration / duration) - keypoints.q)
         info = {"toppra_return_code": "Ok", "minimum_time": t_min, "gridpoints": int(grid.size),
-                "refinements": refinements, "keypoint_times": kp_times.tolist(),
+                "refinements": refinements, "end_margin": end_zone is not None,
+                "keypoint_times": kp_times.tolist(),
                 "max_keypoint_error_at_passage": float(passage_error.max())}  # fmt: skip
         return PlanOutput(traj, info)

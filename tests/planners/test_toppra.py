@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,13 +12,15 @@ from numpy.testing import assert_allclose
 from trajbench.checks import describe_limit_violations
 from trajbench.curves import reference_spline
 from trajbench.errors import InputError
+from trajbench.experiment import ExperimentConfig, prepare_trials
 from trajbench.planners.toppra_timing import (
     LIMIT_MARGIN,
     ToppraPlanner,
     clamped_path,
+    edge_acceleration_gain,
     passage_times,
 )
-from trajbench.types import Status
+from trajbench.types import Status, finite_differences
 
 PASSAGE_TOL = 1e-3
 """Error [rad] of the sampled plan at its own keypoint passage times (keypoints off the grid)."""
@@ -108,3 +111,42 @@ def test_bad_time_scale_raises() -> None:
     with pytest.raises(InputError) as err:
         ToppraPlanner(max_time_scale=np.nan)
     assert err.value.field == "max_time_scale"
+
+
+def test_edge_acceleration_gain_is_attained_by_a_bang_bang_acceleration() -> None:
+    """|a| = 1 with the sign of the end stencil's Peano kernel (positive up to 5/3 steps, then
+    negative) is measured as 7/3 at the first sample: the worst case, the gain."""
+    switch = 5.0 / 3.0
+    s = np.arange(8.0)  # samples of unit step, from rest
+    late = s - switch  # a = +1 up to the switch, then -1 (the stencil reads samples 0..3)
+    q = np.where(s <= switch, s**2 / 2, switch**2 / 2 + switch * late - late**2 / 2)
+    measured = finite_differences(np.repeat(q[:, None], 4, axis=1), 1.0).qdd[0, 0]
+    assert_allclose(measured, 7.0 / 3.0, rtol=1e-12, err_msg="bang-bang end acceleration")
+    assert_allclose(edge_acceleration_gain(), 7.0 / 3.0, rtol=1e-6, err_msg="gain")
+
+
+def test_plans_within_their_limits_get_no_end_margin(keypoints, limits) -> None:
+    result = ToppraPlanner().plan(keypoints, limits, rng=None)
+    assert result.ok and result.info["end_margin"] is False
+
+
+END_VIOLATORS = ("ADL006FR5angles.csv", "ADL003FL3angles.csv", "ADL002AL1angles.csv")
+"""UE-ADL reaching and combing trials whose time-optimal plan was measured 1.5-1.8 times over
+the acceleration limit at an end sample (LIMIT_VIOLATION) before the end margin."""
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", END_VIOLATORS)
+def test_the_end_margin_keeps_measured_end_accelerations_within_the_limit(
+    name: str, shared_data: Path, tmp_path: Path, limits
+) -> None:
+    """The loader reads drinking file names only: the trial is linked under one."""
+    subject = name[:6]
+    (tmp_path / f"{name[:7]}D{name[7:]}").symlink_to(shared_data / "ue_adl" / subject / name)
+    (trial,) = prepare_trials(ExperimentConfig(dataset=str(tmp_path)), limits)
+    result = ToppraPlanner().plan(trial.keypoints, limits, rng=None)
+    assert result.ok, result.message
+    assert result.info["end_margin"] is True
+    traj = result.trajectory
+    assert (np.abs(traj.qdd) <= limits.a_max * (1 + 1e-9)).all(), "no slack needed"
+    assert not describe_limit_violations(traj, limits, ("q", "qd", "qdd"))
