@@ -124,7 +124,7 @@ class _ScaledPath:
         return values * np.interp(s, self.grid, self.gain)[..., None]
 
 
-class _EndMarginAcceleration(toppra_constraint.JointAccelerationConstraint):  # type: ignore[misc]
+class _EndMarginAcceleration(toppra_constraint.JointAccelerationConstraint):
     """toppra's joint acceleration constraint with the limit divided by ``gain[i]`` at
     gridpoint i.
 
