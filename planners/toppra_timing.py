@@ -20,11 +20,11 @@ leaves and reaches rest, and the project's derivative rule measures the first an
 sample with a one-sided stencil whose Peano kernel changes sign: the measured acceleration there
 is up to :func:`edge_acceleration_gain` (7/3) times the largest true one over the three end
 intervals (on UE-ADL reach trials 1.5-2.1 times the limit, recorded as LIMIT_VIOLATION, while
-the true peak stayed at 0.99 of it). When the measured end acceleration or velocity exceeds its
-limit, the plan is parameterised again with the acceleration limit divided by that gain at the
-gridpoints within :data:`END_SAMPLES` samples of either end, which bounds the measured value by
-the limit times :data:`LIMIT_MARGIN` (a margin in the parameterisation, only where the rule
-needs it; plans that meet their limits are unchanged).
+the true peak stayed at 0.99 of it). When the final plan's measured end acceleration or velocity
+exceeds its limit, it is parameterised again on the same grid with the acceleration limit divided
+by that gain at the gridpoints within :data:`END_SAMPLES` samples of either end, which bounds the
+measured value by the limit times :data:`LIMIT_MARGIN` (a margin in the parameterisation, only
+where the rule needs it; plans whose ends meet their limits are unchanged).
 
 Modes. By default the plan is time-optimal (``keeps_duration`` False; on UE-ADL it takes about a
 third of the human's time). With ``hold_duration=True`` the time-optimal plan is slowed down
@@ -305,12 +305,12 @@ class ToppraPlanner(Planner):
             slow = t_min / duration  # 1 for the time-optimal plan
             q = trajectory(plan_sample_times(duration, self.dt) * slow)
             traj = Trajectory(self.dt, q)
-            if end_zone is None and end_limit_reason(traj, limits):
-                end_zone = _end_zone(grid, t_grid, END_SAMPLES * self.dt * slow)
-                continue  # the same grid again, with the margin at the ends
             if refinements == MAX_REFINEMENTS or not describe_limit_violations(
                 traj, limits, ("qd", "qdd")
             ):
+                if end_zone is None and end_limit_reason(traj, limits):
+                    end_zone = _end_zone(grid, t_grid, END_SAMPLES * self.dt * slow)
+                    continue  # the same grid again, with the margin at the ends
                 break
             refinements += 1
         kp_times = t_grid[np.searchsorted(grid, keypoints.t)] / slow

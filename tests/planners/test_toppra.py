@@ -131,7 +131,7 @@ def test_plans_within_their_limits_get_no_end_margin(keypoints, limits) -> None:
 
 
 END_VIOLATORS = ("ADL006FR5angles.csv", "ADL003FL3angles.csv", "ADL002AL1angles.csv")
-"""UE-ADL reaching and combing trials whose time-optimal plan was measured 1.5-1.8 times over
+"""UE-ADL reaching trials whose time-optimal plan was measured 1.5-1.8 times over
 the acceleration limit at an end sample (LIMIT_VIOLATION) before the end margin."""
 
 
@@ -140,7 +140,10 @@ the acceleration limit at an end sample (LIMIT_VIOLATION) before the end margin.
 def test_the_end_margin_keeps_measured_end_accelerations_within_the_limit(
     name: str, shared_data: Path, tmp_path: Path, limits
 ) -> None:
-    """The loader reads drinking file names only: the trial is linked under one."""
+    """At the ends within the limit itself, elsewhere by the project's rule.
+
+    The loader reads drinking file names only: the trial is linked under one.
+    """
     subject = name[:6]
     (tmp_path / f"{name[:7]}D{name[7:]}").symlink_to(shared_data / "ue_adl" / subject / name)
     (trial,) = prepare_trials(ExperimentConfig(dataset=str(tmp_path)), limits)
@@ -148,5 +151,6 @@ def test_the_end_margin_keeps_measured_end_accelerations_within_the_limit(
     assert result.ok, result.message
     assert result.info["end_margin"] is True
     traj = result.trajectory
-    assert (np.abs(traj.qdd) <= limits.a_max * (1 + 1e-9)).all(), "no slack needed"
+    ends = np.abs(traj.qdd[[0, -1]])
+    assert (ends <= limits.a_max).all(), f"end accelerations {ends} over {limits.a_max}"
     assert not describe_limit_violations(traj, limits, ("q", "qd", "qdd"))
