@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 
 from tests.helpers import drinking_like_keypoints
 from trajbench.curves import jerk_cost
-from trajbench.planners.casadi_minjerk import optimal_jerk_cost
+from trajbench.minjerk import optimal_jerk_cost
 from trajbench.robot import load_profile
 from trajbench.types import Keypoints, Trajectory, finite_differences, stencil_weights
 

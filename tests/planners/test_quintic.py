@@ -112,7 +112,7 @@ def test_unknown_rule_is_an_input_error(rule: str) -> None:
 
 def test_global_quintic_is_the_c4_minimum_jerk_interpolant() -> None:
     from tests.helpers import drinking_like_keypoints
-    from trajbench.planners.casadi_minjerk import optimal_jerk_cost
+    from trajbench.minjerk import optimal_jerk_cost
     from trajbench.planners.quintic import GlobalQuinticPlanner
 
     kp = drinking_like_keypoints()
