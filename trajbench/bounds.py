@@ -24,10 +24,11 @@ solution breaks a limit); on a 6 s trial it took 2.5 s and 45 MiB at 600 samples
 At 20 000 samples that is some minutes and a few GiB a worker: what two workers can finish on a
 2-core, 24 GiB machine."""
 
-MAX_KEYPOINTS = 200
-"""Most keypoints K of a trial: 10 times the paper's 20. The keypoint reward of the PPO method
-is a sum over them and the minimum-jerk optimum has one passage constraint set each; past a few
-hundred the optimum's solve time grows from seconds to minutes."""
+MAX_KEYPOINTS = 1000
+"""Most keypoints K of a trial: every sample of a 10 s trial at 100 Hz (the paper uses 20). With
+the minimum-jerk optimum's feasibility screen, 595 keypoints on a 6 s demo trial plan and score
+in 0.33 s (``benchmarks/optimum.py``); the keypoint extraction refuses more keypoints than a
+trial has samples."""
 
 MAX_SEEDS = 100
 """Most seeds of a stochastic planner per trial (each is a full training of ``ppo``)."""

@@ -143,8 +143,8 @@ def test_units_bad_input(tmp_path: Path, command: str) -> None:
     [
         (",unit=deg", "did you mean 'units'"),
         (",units=grad", "dataset.units: must be one of deg, rad, got 'grad'"),
-        (",units=deg,keypoints=1", "keypoints must be an integer in [2, 200] or 'all'"),
-        (",units=deg,keypoints=201", "keypoints must be an integer in [2, 200] or 'all'"),
+        (",units=deg,keypoints=1", "keypoints must be an integer in [2, 1000] or 'all'"),
+        (",units=deg,keypoints=1001", "keypoints must be an integer in [2, 1000] or 'all'"),
         (",units=deg,units=rad", "option given twice"),
         (",deg", "expected KEY=VALUE"),
         ("", "no angle unit"),
