@@ -28,7 +28,7 @@ from trajbench.cli_support import (
 )
 from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
-from trajbench.report.cli import check_command, report_command
+from trajbench.report.cli import check_command, formats_option, report_command
 from trajbench.validate.link.cli import robot as robot_command
 
 if TYPE_CHECKING:
@@ -106,8 +106,10 @@ def main() -> None:
     "--report/--no-report",
     default=True,
     show_default=True,
-    help="Write report.html and report.md into the results folder when the run ends.",
+    help="Write report.html and report.md into the results folder when the run ends"
+    " (--no-report: the fast loop for iterating on a planner; `trajbench report` later).",
 )
+@formats_option
 @units_option
 @click.option(
     "--planner-opt",
@@ -121,7 +123,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str,
         ablation: bool, executor: str, workers: int, ray_address: str | None, resume: bool,
         out_dir: str, validate_with: str, mode: str, link: str | None, key_file: str | None,
-        drive_opts: tuple[str, ...], progress: bool, report: bool, units: str,
+        drive_opts: tuple[str, ...], progress: bool, report: bool, formats: str, units: str,
         planner_opts: tuple[str, ...]) -> None:  # fmt: skip
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
@@ -130,10 +132,12 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     from trajbench.metrics.catalogue import check_units
     from trajbench.planner_options import parse_planner_options
     from trajbench.registry import PPO_ABLATIONS
+    from trajbench.report.formats import parse_formats
     from trajbench.runner import run_experiment
     from trajbench.summary import markdown_summary, summarize, text_table
 
     check_units(units)
+    figure_formats = parse_formats(formats)
     drive = _drive_settings(drive_opts, validate_with, mode)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
@@ -190,7 +194,8 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     if report:
         from trajbench.report import write_report
 
-        path = write_report(outcome.db_path, out_dir, outcome.experiment_id, units=units)
+        path = write_report(outcome.db_path, out_dir, outcome.experiment_id, units=units,
+                            formats=figure_formats)  # fmt: skip
         click.echo(f"report: {path}")
     if unvalidated is not None:  # the results are stored; the exit code says what is missing
         exit_if_failed(len(unvalidated.failed), unvalidated.attempted,

@@ -6,7 +6,10 @@
   (:func:`motion_bands`, :class:`Band`);
 - :mod:`trajbench.plot.figures`: the figures (:func:`band_grid`, :func:`sd_bars`,
   :func:`paired_changes`, :func:`reward_curves`, :func:`image`);
-- :mod:`trajbench.plot.files`: PNG, SVG and PDF files of a figure (:func:`render`, :func:`save`).
+- :mod:`trajbench.plot.files`: SVG, PDF and PNG files of a figure (:func:`render`, :func:`save`,
+  :func:`fix_layout`);
+- :mod:`trajbench.plot.ticks`: tick labels as plain Unicode text, no mathtext
+  (:func:`plain_ticks`).
 
 Example::
 
@@ -26,8 +29,9 @@ from trajbench.plot.figures import (
     reward_curves,
     sd_bars,
 )
-from trajbench.plot.files import FORMATS, render, save
+from trajbench.plot.files import FORMATS, fix_layout, render, save
 from trajbench.plot.style import PLANNER_STYLES, PlannerStyle, planner_style
+from trajbench.plot.ticks import plain_ticks
 
 __all__ = [
     "FORMATS",
@@ -39,10 +43,12 @@ __all__ = [
     "band",
     "band_grid",
     "derivative",
+    "fix_layout",
     "image",
     "motion_bands",
     "normalised_time",
     "paired_changes",
+    "plain_ticks",
     "planner_style",
     "render",
     "resample",

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLocator
@@ -23,6 +24,7 @@ from numpy.typing import NDArray
 
 from trajbench.plot.bands import Band
 from trajbench.plot.style import KEYPOINT_STYLE, RECORDED_STYLE, figure_context, planner_style
+from trajbench.plot.ticks import plain_ticks
 from trajbench.types import JOINT_NAMES, N_JOINTS
 
 WIDTH_IN = 12.0
@@ -133,16 +135,35 @@ def _draw_band(
     ax: Axes, b: Band, j: int, scale: float, color: str, ls: str, alpha: float = BAND_ALPHA
 ) -> None:
     mean, sd = b.mean[:, j] * scale, b.sd[:, j] * scale
-    ax.fill_between(b.s, mean - sd, mean + sd, color=color, alpha=alpha, lw=0)
+    low, high = mean - sd, mean + sd
+    if np.isfinite(low).all() and np.isfinite(high).all():
+        # The band as one polygon: what fill_between draws here, at a fraction of its cost.
+        outline = np.concatenate([np.column_stack([b.s, low]),
+                                  np.column_stack([b.s[::-1], high[::-1]])])  # fmt: skip
+        ax.add_collection(PolyCollection([outline], facecolors=color, edgecolors="none",
+                                         alpha=alpha, linewidths=0))  # fmt: skip
+    else:  # gaps: fill_between leaves them out
+        ax.fill_between(b.s, low, high, color=color, alpha=alpha, lw=0)
     ax.plot(b.s, mean, color=color, ls=ls, lw=LINE_WIDTH)
 
 
 def _finish(fig: Figure, title: str, handles: Mapping[str, Any], ncol: int) -> None:
-    """The legend above the panels, and the title (if any) above the legend."""
+    """The legend above the panels, the title (if any) above the legend, and plain-text tick
+    labels."""
+    plain_ticks(fig)
     if title:
         fig.suptitle(title)
     fig.legend(list(handles.values()), list(handles), loc="outside upper center",
                ncol=min(ncol, max(1, len(handles))), frameon=False)  # fmt: skip
+
+
+def _time_range(rows: Sequence[BandRow]) -> tuple[float, float]:
+    """The normalised-time span of every band of the rows (0..1 for bands of
+    :func:`~trajbench.plot.bands.band`)."""
+    bands = [b for row in rows for b in (*row.bands.values(), row.reference) if b is not None]
+    if not bands:
+        return 0.0, 1.0
+    return min(float(b.s[0]) for b in bands), max(float(b.s[-1]) for b in bands)
 
 
 def band_grid(rows: Sequence[BandRow], title: str = "") -> Figure:
@@ -160,12 +181,18 @@ def band_grid(rows: Sequence[BandRow], title: str = "") -> Figure:
         fig = Figure(
             figsize=(WIDTH_IN, LEGEND_HEIGHT_IN + ROW_HEIGHT_IN * len(rows)), layout="constrained"
         )
-        grid = fig.subplots(len(rows), N_JOINTS, squeeze=False, sharex=True)
+        # One time axis for every panel, set before drawing: sharing the x axis instead would
+        # rescale every panel of the grid at each band drawn (most of the figure's build time).
+        grid = fig.subplots(len(rows), N_JOINTS, squeeze=False)
+        s_lo, s_hi = _time_range(rows)
         handles: dict[str, Line2D] = {}
         for r, row in enumerate(rows):
             order = list(row.order) or list(row.bands)
             for j in range(N_JOINTS):
                 ax = grid[r][j]
+                ax.set_xlim(s_lo, s_hi)  # and no autoscaling of x
+                if r < len(rows) - 1:
+                    ax.tick_params(labelbottom=False)
                 if row.reference is not None:
                     st = RECORDED_STYLE
                     _draw_band(ax, row.reference, j, row.scale, st.color, st.linestyle,
@@ -328,6 +355,7 @@ def reward_curves(curves: Mapping[str, Sequence[NDArray[np.float64]]], title: st
         axes.ravel()[0].set_ylabel("episode reward")
         if title:
             fig.suptitle(title)
+        plain_ticks(fig)
     return fig
 
 

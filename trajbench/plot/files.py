@@ -1,4 +1,4 @@
-"""A figure's files: the PNG the HTML report embeds, and SVG and PDF files for a paper."""
+"""A figure's files: SVG (what the HTML report embeds), PDF and PNG."""
 
 from __future__ import annotations
 
@@ -29,6 +29,23 @@ def render(fig: Figure, fmt: str) -> bytes:
     with figure_context():
         fig.savefig(buf, format=fmt, dpi=PNG_DPI, metadata=_metadata(fmt))
     return buf.getvalue()
+
+
+def fix_layout(fig: Figure) -> Figure:
+    """Lay a figure out once (its constrained layout) and keep that layout: the layout engine is
+    removed, so that each file rendered afterwards is one draw of the figure, without laying it
+    out again (matplotlib otherwise lays out, or with a placeholder engine still pre-draws, at
+    every ``savefig``).
+
+    Returns:
+        The same figure.
+    """
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        with figure_context():
+            engine.execute(fig)
+        fig.set_layout_engine(None)
+    return fig
 
 
 def _metadata(fmt: str) -> dict[str, str | None]:

@@ -81,20 +81,23 @@ FONT_SIZE = 10.0
 FIGURE_RC: dict[Any, Any] = {
     "font.size": FONT_SIZE,
     "axes.titlesize": FONT_SIZE + 0.5,
+    "axes.titley": 1.0,
     "axes.labelsize": FONT_SIZE,
     "xtick.labelsize": FONT_SIZE - 1,
     "ytick.labelsize": FONT_SIZE - 1,
     "legend.fontsize": FONT_SIZE,
     "axes.formatter.limits": (-3, 4),
-    "axes.formatter.use_mathtext": True,
+    "axes.formatter.use_mathtext": False,
     "axes.grid": True,
     "grid.alpha": 0.3,
     "svg.fonttype": "none",
     "svg.hashsalt": "trajbench",
     "pdf.fonttype": 42,
 }
-"""matplotlib settings of every figure: readable sizes, scientific notation outside 1e-3..1e4,
-text kept as text in SVG and PDF."""
+"""matplotlib settings of every figure: readable sizes, scientific notation outside 1e-3..1e4
+(as plain text, :mod:`trajbench.plot.ticks`: no mathtext), text kept as text in SVG and PDF;
+panel titles at a fixed height above the panel (``axes.titley``; matplotlib would otherwise
+search, at every draw, for tick labels above the panel to clear)."""
 
 
 def figure_context() -> AbstractContextManager[None]:

@@ -6,7 +6,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+
+from trajbench.report.formats import DEFAULT_FORMATS
 
 
 def write_report(
@@ -15,12 +18,13 @@ def write_report(
     experiment_id: int | None = None,
     *,
     units: str = "deg",
+    formats: str | Sequence[str] = DEFAULT_FORMATS,
 ) -> Path:
-    """Write ``report.html``, ``report.md`` and the figure files; see
-    :func:`trajbench.report.writer.write_report`."""
+    """Write ``report.html``, ``report.md`` and the figure files (SVG unless ``formats`` asks
+    for others, e.g. ``"svg,pdf,png"``); see :func:`trajbench.report.writer.write_report`."""
     from trajbench.report.writer import write_report as _write  # matplotlib loads on first use
 
-    return _write(db_path, out_dir, experiment_id, units=units)
+    return _write(db_path, out_dir, experiment_id, units=units, formats=formats)
 
 
 __all__ = ["write_report"]

@@ -17,6 +17,18 @@ EXIT_REGRESSION = 1
 """Exit code of ``trajbench check`` when something regressed."""
 
 
+formats_option = click.option(
+    "--formats",
+    "formats",
+    default="svg",
+    show_default=True,
+    metavar="svg[,pdf][,png]",
+    help="Figure files written in figures/ (comma-separated); the HTML embeds the SVG.",
+)
+"""The figure files of ``report`` and ``run`` (checked by the command itself, so that a bad value
+is one line and exit 2 with nothing written)."""
+
+
 def _results_arguments(fn: F) -> F:
     """The RESULTS argument and the --experiment option, shared by both commands."""
     return click.argument("results", type=click.Path(dir_okay=True))(experiment_option(fn))
@@ -32,19 +44,24 @@ def _results_arguments(fn: F) -> F:
     help="Folder for report.html, report.md and figures/ (default: the results folder).",
 )
 @units_option
+@formats_option
 @handle_errors
-def report_command(results: str, out_dir: str | None, experiment: int | None, units: str) -> None:
+def report_command(
+    results: str, out_dir: str | None, experiment: int | None, units: str, formats: str
+) -> None:
     """Write the HTML report, its markdown summary and the figure files from a results database.
 
     RESULTS is a results folder or its results.sqlite.
     """
     from trajbench.metrics.catalogue import check_units
+    from trajbench.report.formats import parse_formats
 
     check_units(units)
+    chosen = parse_formats(formats)
     from trajbench.report.writer import MARKDOWN_NAME, write_report
     from trajbench.store import results_db
 
-    path = write_report(results_db(results), out_dir, experiment, units=units)
+    path = write_report(results_db(results), out_dir, experiment, units=units, formats=chosen)
     click.echo(f"report: {path}")
     click.echo(f"summary: {path.parent / MARKDOWN_NAME}")
 

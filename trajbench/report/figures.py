@@ -12,8 +12,9 @@ public plotting API (:mod:`trajbench.plot`) from the results database alone.
 - ``fig-reward`` (Fig. 8): PPO episode-reward curves, when stored;
 - ``fig-render``: the MuJoCo render(s) found in the results folder.
 
-Every drawn figure carries its PNG (embedded in the HTML) and its SVG and PDF files (written
-beside the report).
+Every figure is drawn once: its layout is computed while its SVG is rendered (the SVG the HTML
+embeds and the file ``figures/ID.svg``), then fixed, so that a PDF or PNG file asked for
+(``--formats``) is rendered from the same figure without laying it out again.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from trajbench.plot import (
     band,
     band_grid,
     derivative,
+    fix_layout,
     image,
     paired_changes,
     render,
@@ -46,6 +48,7 @@ from trajbench.plot import (
 )
 from trajbench.plot.bands import N_POINTS
 from trajbench.report.data import ABLATION_PREFIX, JOINTS, PAPER_PLANNER, ReportData
+from trajbench.report.formats import DEFAULT_FORMATS
 from trajbench.report.runset import MEAN_OF_JOINTS, RunSet
 from trajbench.report.tables import SD_METRICS, Comparisons
 from trajbench.store import ResultsStore
@@ -69,8 +72,11 @@ RETIMED_TOLERANCE = 0.02
 """A planner whose plans last more than 2 % longer or shorter than the human's motion, on
 average over the run set, is drawn in a row of its own."""
 
-FILE_FORMATS: tuple[str, ...] = ("svg", "pdf")
-"""The files of every figure written beside the report."""
+EMBEDDED_FORMAT = "svg"
+"""The format of a drawn figure in the HTML (a render is embedded as the PNG it is)."""
+
+MIME_TYPES: dict[str, str] = {"svg": "image/svg+xml", "png": "image/png"}
+"""Media type of an embedded image, per format."""
 
 SUBJECT_GROUP = "subject"
 """The group of the per-subject figures (shown folded in the HTML)."""
@@ -96,26 +102,36 @@ class FigureImage:
         id: HTML id (``fig-angles``), also the stem of its files.
         title: heading.
         caption: what it shows.
-        png: the PNG file's bytes (embedded in the HTML).
+        image: the bytes the HTML embeds: the SVG of a drawn figure, a render's PNG.
+        image_format: their format (``svg`` or ``png``).
         figure: the drawn figure (its layout fixed), for its other files; None for an image
             without one.
         group: ``""``, or :data:`SUBJECT_GROUP` for a per-subject figure.
-        formats: the formats of its files beside the report.
     """
 
     id: str
     title: str
     caption: str
-    png: bytes
+    image: bytes
+    image_format: str = EMBEDDED_FORMAT
     figure: Figure | None = field(default=None, compare=False, repr=False)
     group: str = ""
-    formats: tuple[str, ...] = FILE_FORMATS
 
-    def files(self) -> dict[str, bytes]:
-        """Per format (``svg``, ``pdf``), the file's bytes (rendered on demand)."""
+    @property
+    def mime_type(self) -> str:
+        """The media type of :attr:`image` (``image/svg+xml``, ``image/png``)."""
+        return MIME_TYPES[self.image_format]
+
+    def files(self, formats: Sequence[str] = DEFAULT_FORMATS) -> dict[str, bytes]:
+        """Per format asked for (``svg``, ``pdf``, ``png``), the file's bytes: the embedded
+        image itself in its own format, any other rendered from the figure (whose layout is
+        fixed, so it is not computed again). Empty for an image without a figure."""
         if self.figure is None:
             return {}
-        return {fmt: render(self.figure, fmt) for fmt in self.formats}
+        return {
+            fmt: self.image if fmt == self.image_format else render(self.figure, fmt)
+            for fmt in formats
+        }
 
 
 @dataclass(frozen=True)
@@ -131,11 +147,10 @@ ReportFigure = FigureImage | AbsentFigure
 
 
 def drawn(fig_id: str, title: str, caption: str, fig: Figure, group: str = "") -> FigureImage:
-    """A figure rendered to PNG; its layout is then fixed, so that its SVG and PDF files (drawn
-    when written) have the same layout without computing it again."""
-    png = render(fig, "png")
-    fig.set_layout_engine("none")
-    return FigureImage(fig_id, title, caption, png, fig, group)
+    """A figure laid out once (:func:`~trajbench.plot.fix_layout`) and rendered to SVG; its
+    other files (rendered when written) are one draw each, with the same layout."""
+    svg = render(fix_layout(fig), EMBEDDED_FORMAT)
+    return FigureImage(fig_id, title, caption, svg, EMBEDDED_FORMAT, fig, group)
 
 
 def _units_label(quantity: str, units: str) -> tuple[str, float]:
@@ -506,7 +521,7 @@ def find_renders(results_dir: Path) -> list[Path]:
 
 
 def render_figures(results_dir: Path) -> list[ReportFigure]:
-    """The MuJoCo render(s), embedded as found (their SVG and PDF files wrap the image)."""
+    """The MuJoCo render(s), embedded as the PNG found (their SVG and PDF files wrap it)."""
     import matplotlib.image as mpimg
 
     title = "MuJoCo render"
@@ -516,9 +531,9 @@ def render_figures(results_dir: Path) -> list[ReportFigure]:
     out: list[ReportFigure] = []
     for i, p in enumerate(renders):
         png = p.read_bytes()
-        fig = image(mpimg.imread(io.BytesIO(png), format="png"))
+        fig = fix_layout(image(mpimg.imread(io.BytesIO(png), format="png")))
         fig_id = "fig-render" if i == 0 else f"fig-render-{i + 1}"
-        out.append(FigureImage(fig_id, title, f"{p.relative_to(results_dir)}", png, fig))
+        out.append(FigureImage(fig_id, title, f"{p.relative_to(results_dir)}", png, "png", fig))
     return out
 
 

@@ -1,20 +1,22 @@
-"""The self-contained HTML report: inline CSS, figures embedded as base64 PNG, no scripts and no
-external URL; each figure links its SVG and PDF files, written beside the report."""
+"""The self-contained HTML report: inline CSS, figures embedded as base64 SVG (a MuJoCo render as
+its PNG), no scripts and no external URL; each figure links its files, written beside the report
+in the formats asked for (SVG by default; PDF and PNG on request)."""
 
 from __future__ import annotations
 
 import base64
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from html import escape
 
 from trajbench.report.content import ReportContent
 from trajbench.report.figures import SUBJECT_GROUP, AbsentFigure, FigureImage, ReportFigure
+from trajbench.report.formats import DEFAULT_FORMATS
 from trajbench.report.paper import PAPER_CITATION
 from trajbench.report.tables import Table
 
 FIGURE_FOLDER = "figures"
-"""The folder beside ``report.html`` that holds every figure's SVG and PDF files."""
+"""The folder beside ``report.html`` that holds every figure's files."""
 
 CSS = """
 body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; margin: 1.5em auto;
@@ -73,35 +75,38 @@ def table_html(table: Table, *, kv: bool = False, fold: bool = False) -> str:
     return out
 
 
-def figure_files(fig: FigureImage) -> list[str]:
-    """The relative paths of a figure's files (``figures/fig-angles.svg``, ...)."""
-    return [f"{FIGURE_FOLDER}/{fig.id}.{fmt}" for fmt in fig.formats] if fig.figure else []
+def figure_files(fig: FigureImage, formats: Sequence[str] = DEFAULT_FORMATS) -> list[str]:
+    """The relative paths of a figure's files in the formats asked for
+    (``figures/fig-angles.svg``, ...)."""
+    return [f"{FIGURE_FOLDER}/{fig.id}.{fmt}" for fmt in formats] if fig.figure else []
 
 
-def figure_html(fig: ReportFigure) -> str:
+def figure_html(fig: ReportFigure, formats: Sequence[str] = DEFAULT_FORMATS) -> str:
     """An embedded figure with links to its files, or a note saying why it is absent."""
     if isinstance(fig, AbsentFigure):
         return (
             f'<p class="absent" id="{escape(fig.id)}-absent">{escape(fig.title)}:'
             f" not available ({escape(fig.reason)}).</p>\n"
         )
-    data = base64.b64encode(fig.png).decode("ascii")
+    data = base64.b64encode(fig.image).decode("ascii")
     links = " · ".join(
         f'<a href="{escape(path)}">{escape(path.rsplit(".", 1)[1].upper())}</a>'
-        for path in figure_files(fig)
+        for path in figure_files(fig, formats)
     )
     return (
         f'<figure id="{escape(fig.id)}"><img alt="{escape(fig.title)}"'
-        f' src="data:image/png;base64,{data}">'
+        f' src="data:{fig.mime_type};base64,{data}">'
         f"<figcaption><b>{escape(fig.title)}.</b> {escape(fig.caption)}"
         f"{' Files: ' + links + '.' if links else ''}</figcaption></figure>\n"
     )
 
 
-def _figures(content: ReportContent, prefixes: Iterable[str], group: str = "") -> str:
+def _figures(
+    content: ReportContent, prefixes: Iterable[str], formats: Sequence[str], group: str = ""
+) -> str:
     prefixes = tuple(prefixes)
     return "".join(
-        figure_html(f)
+        figure_html(f, formats)
         for f in content.figures
         if f.id.startswith(prefixes) and getattr(f, "group", "") == group
     )
@@ -112,8 +117,8 @@ def drawn_figure_ids(content: ReportContent) -> list[str]:
     return [f.id for f in content.figures if isinstance(f, FigureImage)]
 
 
-def _subjects(content: ReportContent) -> str:
-    body = _figures(content, ["fig-subject-"], SUBJECT_GROUP)
+def _subjects(content: ReportContent, formats: Sequence[str]) -> str:
+    body = _figures(content, ["fig-subject-"], formats, SUBJECT_GROUP)
     if not body:
         return ""
     n = sum(getattr(f, "group", "") == SUBJECT_GROUP for f in content.figures)
@@ -122,8 +127,8 @@ def _subjects(content: ReportContent) -> str:
     )
 
 
-def render_html(content: ReportContent) -> str:
-    """The whole report as one HTML document."""
+def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS) -> str:
+    """The whole report as one HTML document; each figure links its files in ``formats``."""
     data = content.data
     config = data.experiment["config"]
     planners = ", ".join(data.labels) or "none"
@@ -151,15 +156,15 @@ def render_html(content: ReportContent) -> str:
         "</section>",
         '<section id="sd"><h2>Standard deviations per joint (paper Tables 2/3)</h2>',
         *(table_html(t) for t in content.sd_tables),
-        _figures(content, ["fig-sd"]),
+        _figures(content, ["fig-sd"], formats),
         "</section>",
         '<section id="paired"><h2>Paired statistics against the baseline</h2>',
-        _figures(content, ["fig-change"]),
+        _figures(content, ["fig-change"], formats),
         *(table_html(t) for t in content.paired_tables),
         "</section>",
         '<section id="motion"><h2>Motion across trials (paper Figs. 9–11)</h2>',
-        _figures(content, ["fig-angles", "fig-velocity", "fig-acceleration", "fig-jerk"]),
-        _subjects(content),
+        _figures(content, ["fig-angles", "fig-velocity", "fig-acceleration", "fig-jerk"], formats),
+        _subjects(content, formats),
         "</section>",
         '<section id="quality"><h2>Tracking, smoothness and jerk cost</h2>',
         *(table_html(t) for t in content.quality),
@@ -172,12 +177,12 @@ def render_html(content: ReportContent) -> str:
         table_html(content.table4),
         "</section>",
         '<section id="training"><h2>PPO training (paper Fig. 8)</h2>',
-        _figures(content, ["fig-reward"]),
+        _figures(content, ["fig-reward"], formats),
         "</section>",
         '<section id="validation"><h2>Executed motion (paper Figs. 14/15)</h2>',
-        _figures(content, ["fig-tracking"]),
+        _figures(content, ["fig-tracking"], formats),
         *(table_html(t, fold=True) for t in content.execution),
-        _figures(content, ["fig-render"]),
+        _figures(content, ["fig-render"], formats),
         "</section>",
         '<section id="failures"><h2>Failures and excluded runs</h2>',
         table_html(content.failures),

@@ -1,12 +1,14 @@
-"""``write_report``: the HTML report, its markdown summary and every figure's SVG and PDF files
-from a results database."""
+"""``write_report``: the HTML report, its markdown summary and every figure's files (SVG by
+default; PDF and PNG on request) from a results database."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from trajbench.report.content import build_content
 from trajbench.report.figures import FigureImage
+from trajbench.report.formats import DEFAULT_FORMATS, FIGURE_FORMATS, parse_formats
 from trajbench.report.html import FIGURE_FOLDER, figure_files, render_html
 from trajbench.report.markdown import render_markdown
 from trajbench.report.tables import DEFAULT_UNITS
@@ -22,33 +24,44 @@ def write_report(
     experiment_id: int | None = None,
     *,
     units: str = DEFAULT_UNITS,
+    formats: str | Sequence[str] = DEFAULT_FORMATS,
 ) -> Path:
-    """Write ``report.html`` (self-contained), ``report.md`` and ``figures/`` (each figure's SVG
-    and PDF) for one experiment.
+    """Write ``report.html`` (self-contained), ``report.md`` and ``figures/`` (each figure's
+    files in ``formats``) for one experiment.
+
+    A figure's file in a format not asked for, left by an earlier report in ``figures/``, is
+    removed, so that the folder holds this report's files only.
 
     Args:
         db_path: the results database (``results.sqlite``).
         out_dir: the folder to write into (default: the database's folder; created if needed).
         experiment_id: the experiment (default: the newest complete one).
         units: ``deg`` or ``rad`` for every angle-based value.
+        formats: the figure files to write, from ``svg``, ``pdf`` and ``png`` (a sequence, or
+            comma-separated); SVG alone by default, which is what the HTML embeds.
 
     Returns:
         The path of ``report.html``.
 
     Raises:
-        InputError: the database is missing, holds no complete experiment with that id, or the
-            units are not ``deg`` or ``rad``.
+        InputError: the database is missing, holds no complete experiment with that id, the
+            units are not ``deg`` or ``rad``, or a format is unknown (nothing is written).
     """
+    chosen = parse_formats(formats)
     db = Path(db_path)
     out = Path(out_dir) if out_dir is not None else db.parent
     with ResultsStore(db, readonly=True) as store:
         content = build_content(store, experiment_id, results_dir=db.parent, units=units)
-    (out / FIGURE_FOLDER).mkdir(parents=True, exist_ok=True)
+    folder = out / FIGURE_FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
     for fig in content.figures:
         if isinstance(fig, FigureImage):
-            for path, data in zip(figure_files(fig), fig.files().values(), strict=True):
+            for path, data in zip(figure_files(fig, chosen), fig.files(chosen).values(),
+                                  strict=True):  # fmt: skip
                 (out / path).write_bytes(data)
+            for fmt in set(FIGURE_FORMATS) - set(chosen):
+                (folder / f"{fig.id}.{fmt}").unlink(missing_ok=True)
     html_path = out / HTML_NAME
-    html_path.write_text(render_html(content), encoding="utf-8")
+    html_path.write_text(render_html(content, chosen), encoding="utf-8")
     (out / MARKDOWN_NAME).write_text(render_markdown(content), encoding="utf-8")
     return html_path
