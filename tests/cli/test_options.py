@@ -138,6 +138,29 @@ def test_units_bad_input(tmp_path: Path, command: str) -> None:
     assert_refused(args, "units must be 'rad' or 'deg'", out)
 
 
+@pytest.mark.parametrize("command", ["run", "report"])
+@pytest.mark.parametrize(
+    ("formats", "message"),
+    [("svg,eps", "unknown figure format 'eps'"), ("pdf,pdf", "given twice"), ("", "no figure")],
+)
+def test_formats_bad_input(tmp_path: Path, command: str, formats: str, message: str) -> None:
+    out = tmp_path / "never"
+    args = {
+        "run": ["run", "--planners", "quintic", "--formats", formats, "--out", str(out)],
+        "report": ["report", str(tmp_path / "none"), "--formats", formats, "--out", str(out)],
+    }[command]
+    assert_refused(args, message, out)
+
+
+def test_run_writes_the_figure_formats_asked_for(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code, _out, err = invoke("run", "--planners", FAST, "--subjects", "DEMO01", "--seeds", "1",
+                             "--no-progress", "--formats", "svg,pdf", "--out", str(out))  # fmt: skip
+    assert code == 0, err
+    assert sorted(p.suffix for p in (out / "figures").glob("fig-angles.*")) == [".pdf", ".svg"]
+    assert 'href="figures/fig-angles.pdf"' in (out / "report.html").read_text()
+
+
 @pytest.mark.parametrize(
     ("options", "message"),
     [

@@ -1,5 +1,5 @@
-"""The HTML report in headless Chromium: every expected figure present with its SVG and PDF
-files, no broken image, no console error, no horizontal overflow at 1280 px, and a screenshot
+"""The HTML report in headless Chromium: every expected figure present (embedded as SVG, a
+MuJoCo render as PNG) with its SVG file, no broken image, no console error, no horizontal overflow at 1280 px, and a screenshot
 saved in the test's tmp folder.
 
 The page is served by a real ``http.server`` on 127.0.0.1 and driven with selenium through
@@ -227,8 +227,8 @@ def test_report_renders_in_chromium(browser: object, serve: object, tmp_path: Pa
     assert seen.external == [], f"the report must be self-contained: {seen.external}"
     assert seen.images == len(EXPECTED_FIGURES), "one image a figure"
     assert seen.overflow == [], f"wider than the 1280 px window: {seen.overflow}"
-    expected_files = {f"figures/{f}.{ext}" for f in EXPECTED_FIGURES for ext in ("svg", "pdf")}
-    assert set(seen.links) == expected_files, "every figure links its SVG and PDF"
+    expected_files = {f"figures/{f}.svg" for f in EXPECTED_FIGURES}
+    assert set(seen.links) == expected_files, "every figure links its SVG (the default format)"
     missing_files = sorted(p for p in expected_files if not (html.parent / p).is_file())
     assert missing_files == [], f"figure files not written: {missing_files}"
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", "the screenshot is a PNG"

@@ -1,9 +1,13 @@
 """The plotting API: fixed planner styles, bands on normalised time with known answers, log-ratio
-ticks that do not crowd, and figures whose files are real SVG and PDF."""
+ticks that do not crowd, tick labels as plain text (no mathtext), figures laid out once, and
+files that are real SVG, PDF and PNG."""
 
 from __future__ import annotations
 
 import numpy as np
+from matplotlib import cbook
+from matplotlib.figure import Figure
+from matplotlib.text import Text
 from numpy.testing import assert_allclose
 
 from trajbench.plot import (
@@ -11,12 +15,15 @@ from trajbench.plot import (
     BandRow,
     band,
     band_grid,
+    fix_layout,
     motion_bands,
     planner_style,
     render,
     resample,
+    sd_bars,
 )
 from trajbench.plot.figures import MAX_PCT_TICKS, pct_ticks
+from trajbench.plot.ticks import PlainLogFormatter, power_of_ten
 
 
 def test_every_planner_keeps_one_style() -> None:
@@ -66,3 +73,50 @@ def test_band_grid_files() -> None:
     render(fig, "png")
     fig.set_layout_engine("none")  # as the report does once the layout is made
     assert render(fig, "svg") == render(fig, "svg"), "no date: the same figure, the same bytes"
+
+
+def _texts(fig: Figure) -> list[str]:
+    """Every text the figure drew (tick labels, offsets, titles, legend), after a render."""
+    return [t.get_text() for t in fig.findobj(Text) if t.get_visible() and t.get_text()]
+
+
+def test_tick_labels_are_plain_text() -> None:
+    """No text of a figure is mathtext: not the scientific offset of small values, not the
+    labels of a log axis (matplotlib writes both as mathtext by default)."""
+    s = np.linspace(0, 1, 50)[:, None] * np.ones((1, 4))
+    tiny = band([2e-5 * s, 3e-5 * s])
+    assert tiny is not None
+    grid = band_grid([BandRow({"quintic": tiny}, "jerk [rad/s³]")])
+    wide = np.array([1.0, 10.0, 100.0, 1000.0])  # a log axis (bars differ by more than 30x)
+    bars = sd_bars({"SD [deg]": {"quintic": (wide, np.ones(4)), "spline": (2 * wide, np.ones(4))}})
+    for fig in (grid, bars):
+        render(fix_layout(fig), "svg")
+        texts = _texts(fig)
+        assert texts and not [t for t in texts if cbook.is_math_text(t)], texts
+    assert "×10⁻⁵" in _texts(grid), "the scale of small values, as Unicode"
+    assert {"10¹", "10²", "10³"} <= set(_texts(bars)), "log-axis decades, as Unicode"
+
+
+def test_plain_log_labels() -> None:
+    f = PlainLogFormatter(labelOnlyBase=False)
+    got = [f(v) for v in (100.0, 0.001, 1.0, 0.5, 3000.0)]
+    assert got == ["10²", "10⁻³", "10⁰", "5×10⁻¹", "3×10³"], "matplotlib's labels, as Unicode"
+    assert PlainLogFormatter()(200.0) == "", "decades only"
+    assert power_of_ten(-12) == "10⁻¹²"
+
+
+def test_a_figure_is_laid_out_once_then_drawn_once_a_file() -> None:
+    """After fix_layout, each file is one draw with the same layout (matplotlib would lay the
+    figure out again, or pre-draw it, at every savefig)."""
+    s = np.linspace(0, 1, 50)[:, None] * np.ones((1, 4))
+    quintic = band([s, 2 * s])
+    assert quintic is not None
+    fig = fix_layout(band_grid([BandRow({"quintic": quintic}, "angle [deg]")]))
+    assert fig.get_layout_engine() is None
+    positions = [ax.get_position().bounds for ax in fig.axes]
+    draws: list[object] = []
+    fig.canvas.mpl_connect("draw_event", draws.append)
+    for fmt in ("svg", "pdf", "png"):
+        render(fig, fmt)
+    assert len(draws) == 3, "one draw a file"
+    assert [ax.get_position().bounds for ax in fig.axes] == positions

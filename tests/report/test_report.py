@@ -22,6 +22,7 @@ from tests.report.fakes import (
     build_fake_db,
 )
 from trajbench.errors import InputError
+from trajbench.plot import FORMATS
 from trajbench.report import write_report
 from trajbench.report.claims import (
     HELD,
@@ -35,6 +36,7 @@ from trajbench.report.cli import report_command
 from trajbench.report.content import ReportContent, build_content
 from trajbench.report.data import ablation_of, load_report_data, run_label
 from trajbench.report.figures import AbsentFigure, FigureImage, executed_tracking_error
+from trajbench.report.formats import FIGURE_FORMATS, parse_formats
 from trajbench.report.html import render_html
 from trajbench.report.paper import HEADLINE_CLAIMS
 from trajbench.report.runset import build_run_set, paired_comparison
@@ -218,9 +220,16 @@ def test_every_figure_is_drawn_from_a_full_database(content: ReportContent) -> N
     }
     for f in content.figures:
         assert isinstance(f, FigureImage)
-        assert f.png[:8] == b"\x89PNG\r\n\x1a\n", f.id
-    files = next(f for f in content.figures if f.id == "fig-velocity").files()
-    assert files["svg"].lstrip().startswith(b"<?xml") and files["pdf"][:5] == b"%PDF-"
+        if f.id == "fig-render":  # a MuJoCo render is embedded as the PNG it is
+            assert f.image_format == "png" and f.image[:8] == b"\x89PNG\r\n\x1a\n"
+        else:
+            assert f.image_format == "svg" and f.image.lstrip().startswith(b"<?xml"), f.id
+    velocity = next(f for f in content.figures if f.id == "fig-velocity")
+    assert isinstance(velocity, FigureImage)
+    assert list(velocity.files()) == ["svg"], "SVG alone by default"
+    assert velocity.files()["svg"] is velocity.image, "the embedded SVG is the file: drawn once"
+    files = velocity.files(("svg", "pdf", "png"))
+    assert files["pdf"][:5] == b"%PDF-" and files["png"][:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_absent_figures_say_why(tmp_path: Path) -> None:
@@ -241,15 +250,68 @@ def test_report_files_are_self_contained(fake_db: Path, tmp_path: Path) -> None:
     assert html_path == tmp_path / "out" / "report.html"
     html = html_path.read_text()
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html), "no external URL"
-    assert html.count('src="data:image/png;base64,') == 11
+    assert html.count('src="data:image/svg+xml;base64,') == 10
+    assert html.count('src="data:image/png;base64,') == 1, "the MuJoCo render"
     for fig_id in ("fig-angles", "fig-change", "fig-tracking-mujoco", "fig-render"):
-        for fmt_ in ("svg", "pdf"):
-            assert (tmp_path / "out" / "figures" / f"{fig_id}.{fmt_}").is_file(), fig_id
-            assert f'href="figures/{fig_id}.{fmt_}"' in html
+        assert (tmp_path / "out" / "figures" / f"{fig_id}.svg").is_file(), fig_id
+        assert f'href="figures/{fig_id}.svg"' in html
+        for fmt_ in ("pdf", "png"):
+            assert not (tmp_path / "out" / "figures" / f"{fig_id}.{fmt_}").exists(), fig_id
+            assert f'href="figures/{fig_id}.{fmt_}"' not in html
     assert "0123abc" in html and "testhost" in html, "provenance: commit and host"
     md = (tmp_path / "out" / "report.md").read_text()
     assert "| R1 (plan) | jerk SD | -70.65% | -72.3% | -75.0% ± 0 | [-75.0, -75.0] | 3 |" in md
     assert "held" in md and "Failures by status" in md
+
+
+def test_pdf_and_png_on_request_and_stale_files_removed(fake_db: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    html = write_report(fake_db, out, formats="svg,pdf,png").read_text()
+    for fig_id in ("fig-angles", "fig-sd", "fig-render"):
+        svg, pdf, png = (out / "figures" / f"{fig_id}.{ext}" for ext in ("svg", "pdf", "png"))
+        assert svg.read_bytes().lstrip().startswith(b"<?xml"), fig_id
+        assert pdf.read_bytes()[:5] == b"%PDF-", fig_id
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", fig_id
+        for ext in ("svg", "pdf", "png"):
+            assert f'href="figures/{fig_id}.{ext}"' in html
+    assert html.count('src="data:image/svg+xml;base64,') == 10, "still the SVG in the HTML"
+    write_report(fake_db, out, formats=["pdf"])
+    assert sorted(p.suffix for p in (out / "figures").glob("fig-angles.*")) == [".pdf"]
+    write_report(fake_db, out)
+    assert sorted(p.suffix for p in (out / "figures").glob("fig-angles.*")) == [".svg"], (
+        "the files of formats not asked for this time are not left beside the new report"
+    )
+
+
+@pytest.mark.parametrize(
+    ("formats", "message"),
+    [
+        ("svg,eps", "unknown figure format 'eps'"),
+        ("", "no figure format given"),
+        ("svg,", "unknown figure format ''"),
+        ("svg,svg", "figure format 'svg' given twice"),
+        ("SVG", "unknown figure format 'SVG'"),
+    ],
+)
+def test_bad_formats_are_refused_before_anything_is_written(
+    fake_db: Path, tmp_path: Path, formats: str, message: str
+) -> None:
+    with pytest.raises(InputError, match=re.escape(message)):
+        write_report(fake_db, tmp_path / "api", formats=formats)
+    assert not (tmp_path / "api").exists()
+    out = tmp_path / "cli"
+    result = CliRunner().invoke(report_command, [str(fake_db), "--out", str(out),
+                                                 "--formats", formats])  # fmt: skip
+    assert result.exit_code == 2, result.output
+    assert result.output.count("\n") == 1 and "field formats" in result.output, result.output
+    assert message in result.output and not out.exists()
+
+
+def test_formats_are_parsed_in_order() -> None:
+    assert parse_formats("svg") == ("svg",)
+    assert parse_formats(" pdf , svg,png ") == ("pdf", "svg", "png")
+    assert parse_formats(("png",)) == ("png",)
+    assert set(FIGURE_FORMATS) == set(FORMATS), "every format a figure can be rendered to"
 
 
 def test_incomplete_experiment_is_refused(tmp_path: Path) -> None:
