@@ -1,0 +1,180 @@
+"""Time of ``trajbench report`` on a demo run: the report as it was, and as it is now.
+
+Makes a demo run once (``trajbench run --planners quintic,spline,casadi-minjerk --no-report``:
+3 subjects x 5 trials, plans in about 2 s), then times, interleaved and each in a fresh process
+as a user runs it (imports included):
+
+- ``before``: the report of the code at ``--before REV`` (default: the last commit whose report
+  embedded PNG and wrote SVG and PDF files, with mathtext tick labels), run from a copy of that
+  commit's tree made with ``git archive`` (skipped with ``--before none``);
+- ``all formats``: this code with ``--formats svg,pdf,png``, every figure file asked for;
+- ``default``: this code's default, the SVG alone (embedded and written).
+
+Prints per variant the wall time and the CPU time of the process (user + system; the machine
+may be shared, and CPU time shows what load did to the wall time), median and minimum over the
+repeats, and the files written; then the default's ratios to the others, from the medians. The
+target: the default at most 0.2x the time of the report as it was.
+
+Run: ``python benchmarks/report.py [--repeats 3] [--planners ...] [--before REV|none]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+BEFORE_REV = "fa009c899d5df585cd60eed8696784f6e0088b70"
+"""The last commit of the report with PNG + SVG + PDF figures and mathtext tick labels."""
+
+PLANNERS = "quintic,spline,casadi-minjerk"
+
+TARGET = 0.2
+"""The default's time, at most this fraction of the report as it was."""
+
+PACKAGE_DIRS = {"planners": "planners", "metrics": "metrics", "resources": "data"}
+"""Sub-packages of ``trajbench`` that live in other folders of the tree (pyproject's
+``package-dir``)."""
+
+
+@dataclass
+class Variant:
+    """One way of writing the report, and its measurements."""
+
+    name: str
+    command: list[str]
+    env: dict[str, str] = field(default_factory=dict)
+    wall: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
+    files: str = ""
+
+
+def _cli(extra_path: Path | None = None) -> list[str]:
+    """The ``trajbench`` CLI as a command, of this tree or of the tree at ``extra_path``."""
+    if extra_path is None:
+        return [sys.executable, "-m", "trajbench.cli"]
+    code = (
+        f"import sys; sys.path.insert(0, {str(extra_path)!r}); import trajbench.cli as c; c.main()"
+    )
+    return [sys.executable, "-c", code]
+
+
+def before_tree(rev: str, folder: Path) -> Path:
+    """An importable copy of the package at commit ``rev``: ``folder/pkg/trajbench`` holding the
+    commit's ``trajbench/`` with ``planners/``, ``metrics/`` and ``data/`` linked in as they
+    are installed. Returns ``folder/pkg``."""
+    src = folder / "src"
+    src.mkdir(parents=True)
+    archive = subprocess.run(
+        ["git", "-C", str(REPO), "archive", rev, "trajbench", *PACKAGE_DIRS.values()],
+        check=True,
+        capture_output=True,
+    ).stdout
+    subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+    package = folder / "pkg" / "trajbench"
+    package.mkdir(parents=True)
+    for entry in (src / "trajbench").iterdir():
+        (package / entry.name).symlink_to(entry)
+    for name, source in PACKAGE_DIRS.items():
+        (package / name).symlink_to(src / source)
+    probe = (f"import sys; sys.path.insert(0, {str(folder / 'pkg')!r});"
+             " import trajbench.report.writer as w; print(w.__file__)")  # fmt: skip
+    where = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True,
+                           text=True).stdout.strip()  # fmt: skip
+    if not where.startswith(str(folder)):
+        sys.exit(f"the copy of {rev} is not the one imported ({where})")
+    return folder / "pkg"
+
+
+def timed_run(command: list[str], cwd: Path) -> tuple[float, float]:
+    """(wall [s], CPU of the child, user + system [s]) of one command, which must succeed."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    done = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        sys.exit(f"failed: {' '.join(command)}\n{done.stderr}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def describe_files(out: Path) -> str:
+    """What a report wrote: the HTML's size and the figure files per format."""
+    figures = sorted((out / "figures").iterdir()) if (out / "figures").is_dir() else []
+    per_format: dict[str, int] = {}
+    for path in figures:
+        per_format[path.suffix[1:]] = per_format.get(path.suffix[1:], 0) + 1
+    counts = ", ".join(f"{n} {fmt.upper()}" for fmt, n in sorted(per_format.items()))
+    size = (out / "report.html").stat().st_size / 1e6
+    return f"report.html {size:.1f} MB; figures/: {counts or 'none'}"
+
+
+def main() -> None:
+    """Make the demo run, time the report variants interleaved, print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each variant")
+    parser.add_argument("--planners", default=PLANNERS, help="planners of the demo run")
+    parser.add_argument("--before", default=BEFORE_REV, help="commit of the report as it was")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary folder")
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="trajbench-report-bench-"))
+    try:
+        demo = work / "demo"
+        wall, _cpu = timed_run([*_cli(), "run", "--planners", args.planners, "--no-report",
+                                "--no-progress", "--out", str(demo)], work)  # fmt: skip
+        print(f"demo run ({args.planners}): {wall:.1f} s")
+        variants = []
+        if args.before != "none":
+            old = before_tree(args.before, work / "before")
+            variants.append(Variant(f"before ({args.before[:7]}: PNG + SVG + PDF, mathtext)",
+                                    [*_cli(old), "report", str(demo)]))  # fmt: skip
+        every = [*_cli(), "report", str(demo), "--formats", "svg,pdf,png"]
+        variants.append(Variant("all formats (--formats svg,pdf,png)", every))
+        variants.append(Variant("default (SVG)", [*_cli(), "report", str(demo)]))
+        for repeat in range(args.repeats):
+            for i, variant in enumerate(variants):
+                out = work / f"out-{i}-{repeat}"
+                wall, cpu = timed_run([*variant.command, "--out", str(out)], work)
+                variant.wall.append(wall)
+                variant.cpu.append(cpu)
+                variant.files = describe_files(out)
+                shutil.rmtree(out)
+        print(f"load average at the end: {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
+        print(f"\n{'report':<48} {'wall med/min [s]':>17} {'CPU med/min [s]':>16}  files")
+        for v in variants:
+            print(f"{v.name:<48} {statistics.median(v.wall):>8.1f} /{min(v.wall):>6.1f}"
+                  f"  {statistics.median(v.cpu):>8.1f} /{min(v.cpu):>5.1f}  {v.files}")  # fmt: skip
+        default = variants[-1]
+        print()
+        for other in variants[:-1]:
+            wall_ratio = statistics.median(default.wall) / statistics.median(other.wall)
+            cpu_ratio = statistics.median(default.cpu) / statistics.median(other.cpu)
+            print(f"default / {other.name}: wall {wall_ratio:.2f}x, CPU {cpu_ratio:.2f}x")
+        if args.before != "none":
+            before = variants[0]
+            for what, ours, theirs in (("wall", default.wall, before.wall),
+                                       ("CPU", default.cpu, before.cpu)):  # fmt: skip
+                ratio = statistics.median(ours) / statistics.median(theirs)
+                verdict = "met" if ratio <= TARGET else "NOT met"
+                print(f"target, default at most {TARGET}x the report as it was ({what}):"
+                      f" {ratio:.2f}x, {verdict}")  # fmt: skip
+    finally:
+        if args.keep:
+            print(f"kept: {work}")
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
