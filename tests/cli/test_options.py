@@ -154,8 +154,8 @@ def test_formats_bad_input(tmp_path: Path, command: str, formats: str, message: 
 
 def test_run_writes_the_figure_formats_asked_for(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    code, _out, err = invoke("run", "--planners", FAST, "--subjects", "DEMO01", "--seeds", "1",
-                             "--no-progress", "--formats", "svg,pdf", "--out", str(out))  # fmt: skip
+    options = ["--subjects", "DEMO01", "--seeds", "1", "--no-progress", "--formats", "svg,pdf"]
+    code, _out, err = invoke("run", "--planners", FAST, *options, "--out", str(out))
     assert code == 0, err
     assert sorted(p.suffix for p in (out / "figures").glob("fig-angles.*")) == [".pdf", ".svg"]
     assert 'href="figures/fig-angles.pdf"' in (out / "report.html").read_text()

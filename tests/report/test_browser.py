@@ -1,6 +1,6 @@
 """The HTML report in headless Chromium: every expected figure present (embedded as SVG, a
-MuJoCo render as PNG) with its SVG file, no broken image, no console error, no horizontal overflow at 1280 px, and a screenshot
-saved in the test's tmp folder.
+MuJoCo render as PNG) with its SVG file, no broken image, no console error, no horizontal
+overflow at 1280 px, and a screenshot saved in the test's tmp folder.
 
 The page is served by a real ``http.server`` on 127.0.0.1 and driven with selenium through
 ``/usr/bin/chromedriver`` (Debian ``chromium`` and ``chromium-driver``, installed by
@@ -47,7 +47,7 @@ MAX_SHOT_HEIGHT = 16000
 """Tallest screenshot taken [px]."""
 
 PAGE_TIMEOUT_S = 60.0
-"""Page-load timeout [s] (a report embeds about 1 MB of images)."""
+"""Page-load timeout [s] (a report embeds a few MB of SVG images)."""
 
 EXPECTED_FIGURES = (
     "fig-sd",
