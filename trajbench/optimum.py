@@ -30,15 +30,11 @@ from trajbench.errors import PlanFailure, TrajbenchError
 from trajbench.interrupts import raise_if_pending
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.minjerk import optimal_jerk_cost
-from trajbench.tasks import RunRecord
+from trajbench.tasks import OPTIMUM_INFO, RunRecord
 from trajbench.types import Keypoints, Limits, Status
 
 RATIO_ROWS = (("jerk_cost_ratio", True), ("jerk_cost_ratio_free_end", False))
 """(metric name, rest acceleration at the ends) of each ratio."""
-
-OPTIMUM_INFO = "jerk_cost_optimum"
-"""The run-info key of the optima's statuses: ratio name -> {"status", "reason"}, plus
-"optimum" [rad^2/s^5] when the status is ok."""
 
 
 @dataclasses.dataclass(frozen=True)

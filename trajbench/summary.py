@@ -13,7 +13,14 @@ from pathlib import Path
 from trajbench.metrics.catalogue import CATALOGUE, check_units
 from trajbench.report.data import JOINTS, OK_STATUS, ReportData, load_report_data
 from trajbench.report.runset import RunSet, build_run_set
-from trajbench.report.tables import DASH, DEFAULT_UNITS, JERK_RATIOS, Table, fmt
+from trajbench.report.tables import (
+    DASH,
+    DEFAULT_UNITS,
+    JERK_RATIOS,
+    Table,
+    absent_ratio_counts,
+    fmt,
+)
 from trajbench.store import ResultsStore
 
 MEAN_METRICS: tuple[str, ...] = (
@@ -42,6 +49,7 @@ class Summary:
         run_set: the run set its means are over.
         table: one row a planner.
         failures: one line a planner with runs that are not OK.
+        absent_ratios: one line a planner whose runs lack a jerk-cost ratio, with why.
     """
 
     experiment_id: int
@@ -49,6 +57,7 @@ class Summary:
     run_set: RunSet
     table: Table
     failures: tuple[str, ...]
+    absent_ratios: tuple[str, ...] = ()
 
 
 def _plan_ms(data: ReportData, label: str) -> str:
@@ -113,8 +122,10 @@ def summarize(
         f"{label}: " + ", ".join(f"{s} x{n}" for s, n in g.groupby("status").size().items())
         for label, g in bad.groupby("label", sort=False)
     )
+    absent = tuple(f"{label}: {ratio} {status} x{n} ({reason})"
+                   for label, ratio, status, n, reason in absent_ratio_counts(data))  # fmt: skip
     return Summary(data.experiment_id, units, run_set, summary_table(data, run_set, units),
-                   failures)  # fmt: skip
+                   failures, absent)  # fmt: skip
 
 
 def text_table(summary: Summary) -> str:
@@ -122,6 +133,10 @@ def text_table(summary: Summary) -> str:
     lines = [summary.table.to_text()]
     if summary.failures:
         lines += ["", "not ok:", *(f"  {f}" for f in summary.failures)]
+    if summary.absent_ratios:
+        lines += ["", "jerk-cost ratios not computed (the first run's reason):"]
+        lines += [textwrap.shorten(f"  {a}", NOTE_WIDTH, placeholder=" …)")
+                  for a in summary.absent_ratios]  # fmt: skip
     lines += ["", textwrap.fill(summary.table.note, NOTE_WIDTH)]
     return "\n".join(lines)
 
@@ -132,4 +147,6 @@ def markdown_summary(summary: Summary, db_path: Path) -> str:
     out += summary.table.to_markdown().splitlines()[2:]
     if summary.failures:
         out += ["", "Runs not OK: " + "; ".join(summary.failures)]
+    if summary.absent_ratios:
+        out += ["", "Jerk-cost ratios not computed: " + "; ".join(summary.absent_ratios)]
     return "\n".join(out) + "\n"

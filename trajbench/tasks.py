@@ -20,6 +20,10 @@ from trajbench.planners.base import PlannerSettings
 from trajbench.registry import PlannerSpec
 from trajbench.types import JointSeries, Keypoints, Limits, Status
 
+OPTIMUM_INFO = "jerk_cost_optimum"
+"""The run-info key of the jerk-cost optima's statuses (:mod:`trajbench.optimum`): ratio name
+-> {"status", "reason"}, plus "optimum" [rad^2/s^5] when the status is ok."""
+
 SeriesRow = tuple[str, str, float, NDArray[np.float64]]
 """A stored time series: (name, joint, step [s or episodes], values, shape (M,))."""
 

@@ -28,6 +28,7 @@ from trajbench.report.tables import (
     Comparisons,
     Table,
     ablation_table,
+    absent_ratios_table,
     compare_planners,
     excluded_table,
     execution_tables,
@@ -67,6 +68,7 @@ class ReportContent:
         execution: executed-motion tables (one a validation source).
         excluded: the runs excluded from each run set.
         failures: runs not OK.
+        absent_ratios: the jerk-cost ratios that could not be computed, and why.
         provenance: experiment, commit, host, dates.
         versions: package versions.
         config_json: the experiment's config, pretty-printed.
@@ -94,6 +96,7 @@ class ReportContent:
     execution: list[Table]
     excluded: list[Table]
     failures: Table
+    absent_ratios: Table
     provenance: Table
     versions: Table
     config_json: str
@@ -168,6 +171,7 @@ def build_content(
         execution=execution_tables(exec_sets, units),
         excluded=excluded,
         failures=failures_table(data),
+        absent_ratios=absent_ratios_table(data),
         provenance=provenance_table(data, generated),
         versions=key_value_table("Versions", [(k, str(v)) for k, v in versions], "table-versions"),
         config_json=json.dumps(data.experiment["config"], indent=2, sort_keys=True),

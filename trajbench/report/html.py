@@ -187,6 +187,7 @@ def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS
         "</section>",
         '<section id="failures"><h2>Failures and excluded runs</h2>',
         table_html(content.failures),
+        table_html(content.absent_ratios),
         *(table_html(t, fold=True) for t in content.excluded),
         "</section>",
         '<section id="provenance"><h2>Provenance</h2>',

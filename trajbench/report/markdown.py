@@ -52,6 +52,7 @@ def render_markdown(content: ReportContent) -> str:
     for table in content.execution:
         out += ["", table.to_markdown()]
     out += ["", "## Failures and excluded runs", "", content.failures.to_markdown()]
+    out += ["", content.absent_ratios.to_markdown()]
     for table in content.excluded:
         out += ["", table.to_markdown()]
     return "\n".join(out) + "\n"

@@ -34,6 +34,7 @@ from trajbench.report.runset import (
     paired_comparison,
 )
 from trajbench.report.stats import ALPHA, BOOTSTRAP_SEED, CONFIDENCE, N_RESAMPLES, ChangeSummary
+from trajbench.tasks import OPTIMUM_INFO
 from trajbench.validate.drive import ROW_PREFIX, settings_of_rows
 
 __all__ = ["RAD_TO_DEG", "SD_METRICS", "UNITS", "Table"]
@@ -590,6 +591,42 @@ def failures_table(data: ReportData) -> Table:
         rows=tuple(rows),
         note="" if rows else "Every run is OK.",
         id="table-failures",
+    )
+
+
+def absent_ratio_counts(data: ReportData) -> list[tuple[str, str, str, int, str]]:
+    """Why jerk-cost ratios are absent: per (label, ratio, status), the number of runs and the
+    reason of the first (``info.jerk_cost_optimum``, written by :mod:`trajbench.optimum`).
+
+    Returns:
+        (label, ratio, status, runs, reason) rows, in the order of the runs.
+    """
+    counts: dict[tuple[str, str, str], list[str]] = {}
+    for label, info in zip(data.runs["label"], data.runs["info"], strict=True):
+        for ratio, entry in (info.get(OPTIMUM_INFO) or {}).items():
+            if isinstance(entry, Mapping) and entry.get("status") != "ok":
+                key = (str(label), str(ratio), str(entry.get("status")))
+                counts.setdefault(key, []).append(str(entry.get("reason") or ""))
+    return [(*key, len(reasons), reasons[0]) for key, reasons in counts.items()]
+
+
+def absent_ratios_table(data: ReportData) -> Table:
+    """The jerk-cost ratios that could not be computed, by planner, ratio and status, with why."""
+    rows = []
+    for label, ratio, status, n, reason in absent_ratio_counts(data):
+        text = reason or DASH
+        if len(text) > MESSAGE_CHARS:
+            text = text[: MESSAGE_CHARS - 1] + "…"
+        rows.append((label, ratio, status, str(n), text))
+    return Table(
+        title="Jerk-cost ratios not computed",
+        columns=("planner", "ratio", "status", "runs", "why (the first run's)"),
+        rows=tuple(rows),
+        note="The eq. 14 optimum at a plan's own passage times has no solution (infeasible) or "
+        "its solver failed: those runs have no ratio row, and their means are over the others."
+        if rows
+        else "Every run with a jerk cost has both ratios.",
+        id="table-absent-ratios",
     )
 
 
