@@ -24,6 +24,7 @@ import argparse
 import os
 import resource
 import shutil
+import sqlite3
 import statistics
 import subprocess
 import sys
@@ -96,6 +97,18 @@ def before_tree(rev: str, folder: Path) -> Path:
     return folder / "pkg"
 
 
+def as_schema_2(results: Path, copy: Path) -> Path:
+    """A copy of a results folder in the schema the report as it was reads (version 2: the
+    experiment without its stored limits, which that report does not read). Returns the copy."""
+    shutil.copytree(results, copy)
+    conn = sqlite3.connect(copy / "results.sqlite")
+    with conn:
+        conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
+        conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    conn.close()
+    return copy
+
+
 def timed_run(command: list[str], cwd: Path) -> tuple[float, float]:
     """(wall [s], CPU of the child, user + system [s]) of one command, which must succeed."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -137,8 +150,9 @@ def main() -> None:
         variants = []
         if args.before != "none":
             old = before_tree(args.before, work / "before")
+            old_demo = as_schema_2(demo, work / "demo-schema-2")
             variants.append(Variant(f"before ({args.before[:7]}: PNG + SVG + PDF, mathtext)",
-                                    [*_cli(old), "report", str(demo)]))  # fmt: skip
+                                    [*_cli(old), "report", str(old_demo)]))  # fmt: skip
         every = [*_cli(), "report", str(demo), "--formats", "svg,pdf,png"]
         variants.append(Variant("all formats (--formats svg,pdf,png)", every))
         variants.append(Variant("default (SVG)", [*_cli(), "report", str(demo)]))
