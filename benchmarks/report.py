@@ -21,6 +21,7 @@ Run: ``python benchmarks/report.py [--repeats 3] [--planners ...] [--before REV|
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import shutil
@@ -98,13 +99,25 @@ def before_tree(rev: str, folder: Path) -> Path:
 
 
 def as_schema_2(results: Path, copy: Path) -> Path:
-    """A copy of a results folder in the schema the report as it was reads (version 2: the
-    experiment without its stored limits, which that report does not read). Returns the copy."""
+    """A copy of a results folder as the report as it was reads it: schema version 2 (the
+    experiment without its stored limits, the trials without their task) and each ppo run's
+    parameters as they were stored then (``dt`` and the whole training config, which the typed
+    settings now give). Returns the copy."""
+    from trajbench.store import stored_settings
+
     shutil.copytree(results, copy)
     conn = sqlite3.connect(copy / "results.sqlite")
     with conn:
         conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
+        conn.execute("ALTER TABLE trial DROP COLUMN task")
         conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+        rows = conn.execute("SELECT id, planner_id, params_json FROM run").fetchall()
+        for run_id, planner_id, params in rows:
+            settings = stored_settings(planner_id, json.loads(params))
+            if settings is not None and hasattr(settings, "ppo_config"):
+                old = {"dt": settings.dt, "config": settings.ppo_config().to_dict()}
+                conn.execute("UPDATE run SET params_json = ? WHERE id = ?",
+                             (json.dumps(old), run_id))  # fmt: skip
     conn.close()
     return copy
 

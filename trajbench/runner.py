@@ -214,6 +214,7 @@ def _trial_row(t: TrialInput) -> dict[str, Any]:
         "trial": t.trial,
         "subject": rec.subject,
         "side": rec.side,
+        "task": t.task,
         "source": rec.source,
         "duration_s": t.keypoints.duration,
         "keypoints": {"t": t.keypoints.t, "q": t.keypoints.q},

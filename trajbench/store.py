@@ -40,9 +40,9 @@ if TYPE_CHECKING:
 RESULTS_FILE = "results.sqlite"
 """The results database's file name inside a results folder."""
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 """Version of the schema below; 1 lacked the run's keypoint tolerance and passage times, 2 the
-experiment's limits."""
+experiment's limits, 3 the trial's task."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -69,6 +69,7 @@ CREATE TABLE IF NOT EXISTS trial (
     fit_json TEXT NOT NULL,
     recorded_dt REAL,
     recorded_q BLOB,
+    task TEXT NOT NULL DEFAULT '',
     PRIMARY KEY (experiment_id, trial)
 );
 CREATE TABLE IF NOT EXISTS run (
@@ -127,11 +128,15 @@ MIGRATIONS: dict[int, str] = {
     2: """
     ALTER TABLE experiment ADD COLUMN limits_json TEXT;
     """,
+    3: """
+    ALTER TABLE trial ADD COLUMN task TEXT NOT NULL DEFAULT '';
+    """,
 }
 """SQL that brings a database of version N to version N + 1."""
 
 EXPORT_COLUMNS = (
-    "experiment", "trial", "planner", "seed", "status", "joint", "metric", "value", "unit",
+    "experiment", "task", "trial", "planner", "seed", "status", "joint", "metric", "value",
+    "unit",
 )  # fmt: skip
 
 
@@ -372,7 +377,7 @@ class ResultsStore:
 
     def add_trials(self, experiment_id: int, trials: Iterable[dict[str, Any]]) -> None:
         """Insert trial rows: dicts with trial, subject, side, source, duration_s, keypoints,
-        fit, and optionally recorded_dt and recorded_q (shape (N, 4))."""
+        fit, and optionally task (``""``: unknown), recorded_dt and recorded_q (shape (N, 4))."""
         rows = [
             (
                 experiment_id,
@@ -385,11 +390,17 @@ class ResultsStore:
                 to_json(t["fit"]),
                 t.get("recorded_dt"),
                 _blob(t["recorded_q"]) if t.get("recorded_q") is not None else None,
+                str(t.get("task", "")),
             )
             for t in trials
         ]
         with self.transaction() as c:
-            c.executemany("INSERT INTO trial VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+            c.executemany(
+                "INSERT INTO trial (experiment_id, trial, subject, side, source, duration_s,"
+                " keypoints_json, fit_json, recorded_dt, recorded_q, task)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                rows,
+            )
 
     def add_run(self, experiment_id: int, record: RunRecord, finished_utc: str) -> int:
         """Insert one run with its metrics, trajectory and series, atomically; returns its id."""
@@ -583,7 +594,7 @@ class ResultsStore:
         """The trials of an experiment (without the recorded blobs)."""
         return self._frame(
             "SELECT experiment_id, trial, subject, side, source, duration_s, keypoints_json,"
-            " fit_json FROM trial WHERE experiment_id = ? ORDER BY trial",
+            " fit_json, task FROM trial WHERE experiment_id = ? ORDER BY trial",
             params=(experiment_id,),
         )
 
@@ -600,14 +611,16 @@ class ResultsStore:
     def metrics(self, experiment_id: int, *, source: str | None = "plan") -> pd.DataFrame:
         """Long metric table.
 
-        Columns: experiment, trial, planner, seed, status, source, joint, metric, value, run_id.
+        Columns: experiment, task, trial, planner, seed, status, source, joint, metric, value,
+        run_id (``task`` is ``""`` for a trial whose source does not name one).
         """
         where = "" if source is None else "AND m.source = ?"
         params: tuple[Any, ...] = (experiment_id,) if source is None else (experiment_id, source)
         return self._frame(
-            "SELECT r.experiment_id AS experiment, r.trial, r.planner, r.seed, r.status, m.source,"
-            " m.joint, m.name AS metric, m.value, r.id AS run_id FROM metric m"
-            " JOIN run r ON r.id = m.run_id"
+            "SELECT r.experiment_id AS experiment, COALESCE(t.task, '') AS task, r.trial,"
+            " r.planner, r.seed, r.status, m.source, m.joint, m.name AS metric, m.value,"
+            " r.id AS run_id FROM metric m JOIN run r ON r.id = m.run_id"
+            " LEFT JOIN trial t ON t.experiment_id = r.experiment_id AND t.trial = r.trial"
             f" WHERE r.experiment_id = ? {where} ORDER BY r.id, m.source, m.name, m.joint",
             params=params,
         )

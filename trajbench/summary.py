@@ -50,6 +50,7 @@ class Summary:
         table: one row a planner.
         failures: one line a planner with runs that are not OK.
         absent_ratios: one line a planner whose runs lack a jerk-cost ratio, with why.
+        tasks: the tasks of its trials, ``ue-adl/drinking/v1 (15 trials)``.
     """
 
     experiment_id: int
@@ -58,6 +59,7 @@ class Summary:
     table: Table
     failures: tuple[str, ...]
     absent_ratios: tuple[str, ...] = ()
+    tasks: str = ""
 
 
 def _plan_ms(data: ReportData, label: str) -> str:
@@ -125,12 +127,13 @@ def summarize(
     absent = tuple(f"{label}: {ratio} {status} x{n} ({reason})"
                    for label, ratio, status, n, reason in absent_ratio_counts(data))  # fmt: skip
     return Summary(data.experiment_id, units, run_set, summary_table(data, run_set, units),
-                   failures, absent)  # fmt: skip
+                   failures, absent, data.describe_tasks())  # fmt: skip
 
 
 def text_table(summary: Summary) -> str:
     """A fixed-width table, one line a planner, then the runs not OK and the notes."""
-    lines = [summary.table.to_text()]
+    lines = [f"tasks: {summary.tasks}", summary.table.to_text()] if summary.tasks else [
+        summary.table.to_text()]  # fmt: skip
     if summary.failures:
         lines += ["", "not ok:", *(f"  {f}" for f in summary.failures)]
     if summary.absent_ratios:
@@ -144,6 +147,8 @@ def text_table(summary: Summary) -> str:
 def markdown_summary(summary: Summary, db_path: Path) -> str:
     """A markdown summary for CI logs."""
     out = [f"# trajbench experiment {summary.experiment_id}", "", f"Results: `{db_path}`", ""]
+    if summary.tasks:
+        out[-1:] = ["", f"Tasks: {summary.tasks}", ""]
     out += summary.table.to_markdown().splitlines()[2:]
     if summary.failures:
         out += ["", "Runs not OK: " + "; ".join(summary.failures)]

@@ -46,6 +46,12 @@ class TrialInput:
     fit: dict[str, Any]
     notices: tuple[str, ...] = ()
 
+    @property
+    def task(self) -> str:
+        """The task id of the trial (``ue-adl/drinking/v1``), or ``""`` when its source does not
+        say."""
+        return self.recorded.task
+
 
 @dataclass(frozen=True)
 class RunRecord:

@@ -143,6 +143,8 @@ class JointSeries:
         trial: trial id within the subject, e.g. ``"DL1"``.
         frame: ``"anatomical"`` (clinical, side-independent signs) or ``"lab"`` (signs of a
             frame fixed to the robot base); see ``docs/data.md``.
+        task: the task id (``ue-adl/drinking/v1``, :mod:`trajbench.data.adl`), or ``""`` when
+            the source does not say (a table, a ``.mot`` file).
     """
 
     t: FloatArray
@@ -152,6 +154,7 @@ class JointSeries:
     side: str = "R"
     trial: str = ""
     frame: str = "anatomical"
+    task: str = ""
 
     def __post_init__(self) -> None:
         src = self.source or None

@@ -115,6 +115,7 @@ def _version_1_file(path: Path) -> None:
     conn = sqlite3.connect(path)
     with conn:
         conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
+        conn.execute("ALTER TABLE trial DROP COLUMN task")
         conn.execute("ALTER TABLE run DROP COLUMN keypoint_tolerance")
         conn.execute("ALTER TABLE run DROP COLUMN passage_times_json")
         info = '{"keypoint_tolerance": 0.001, "passage_times": [0.0, 2.0]}'
@@ -143,9 +144,11 @@ def test_version_2_file_is_migrated_and_its_limits_resolved_again(tmp_path: Path
     conn = sqlite3.connect(path)
     with conn:
         conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
+        conn.execute("ALTER TABLE trial DROP COLUMN task")
         conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
     conn.close()
     with ResultsStore(path, must_exist=True) as store:
+        assert store.trials(eid)["task"].tolist() == []
         assert store.experiment(eid)["limits"] is None
         assert store.limits(eid).to_dict() == load_profile().limits.to_dict()
 

@@ -72,7 +72,9 @@ def test_a_misspelt_prefix_gets_the_nearest() -> None:
 
 def test_dataset_kinds_are_listed_like_planners() -> None:
     prefixes = [k.prefix for k in datasets.dataset_kinds()]
-    assert prefixes[:2] == ["ue-adl", "markers"]
+    assert prefixes[0] == "ue-adl" and "markers" in prefixes
+    assert {"ue-adl/drinking/v1", "ue-adl/comb-hair/v1", "ue-adl/reach-forward/v1",
+            "ue-adl/reach-across/v1"} <= set(prefixes)  # fmt: skip
 
 
 def test_prefix_entry_point_whose_module_is_missing(monkeypatch: pytest.MonkeyPatch) -> None:

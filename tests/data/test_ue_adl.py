@@ -55,13 +55,43 @@ def test_order_is_sorted_and_deterministic(ue_adl: Path, all_trials) -> None:
     assert again == [s.trial_id for s in all_trials]
 
 
-def test_only_drinking_angle_files_are_read(ue_adl: Path) -> None:
+def test_only_angle_files_are_found(ue_adl: Path) -> None:
     files = find_ue_adl_files(ue_adl / "ADL001")
     names = {f.name for f in files}
-    assert len(files) == 10
+    assert len(files) == 40, "4 tasks x 2 arms x 5 trials"
     assert "ADL001DR1.csv" not in names  # the raw marker export
     assert "ADL001_static.csv" not in names
     assert all(n.endswith("angles.csv") for n in names)
+
+
+def test_drinking_is_read_unless_other_tasks_are_asked(ue_adl: Path) -> None:
+    drinking = load_ue_adl(ue_adl / "ADL001")
+    assert len(drinking) == 10 and {s.task for s in drinking} == {"ue-adl/drinking/v1"}
+    both = load_ue_adl(ue_adl / "ADL001", tasks=("comb-hair", "ue-adl/reach-across/v1"))
+    assert [s.trial[0] for s in both] == ["C"] * 10 + ["A"] * 10, "in the database's task order"
+    assert {s.task for s in both} == {"ue-adl/comb-hair/v1", "ue-adl/reach-across/v1"}
+
+
+def test_an_unknown_task_names_the_known_ones(ue_adl: Path) -> None:
+    with pytest.raises(InputError, match="did you mean 'comb-hair'") as err:
+        load_ue_adl(ue_adl / "ADL001", tasks=("comb",))
+    assert "ue-adl/reach-forward/v1" in str(err.value)
+
+
+def test_a_folder_without_the_task_names_the_pattern(tmp_path: Path, ue_adl: Path) -> None:
+    (tmp_path / "ADL001CL1angles.csv").symlink_to(ue_adl / "ADL001" / "ADL001CL1angles.csv")
+    with pytest.raises(InputError, match=r"<subject>D\{L,R\}<k>angles\.csv") as err:
+        load_ue_adl(tmp_path)
+    assert "ue-adl/comb-hair/v1" in str(err.value), "names the tasks the folder holds"
+
+
+def test_a_task_spec_refuses_a_file_of_another_task(ue_adl: Path) -> None:
+    from trajbench.data.datasets import load_dataset
+
+    path = ue_adl / "ADL001" / "ADL001CL1angles.csv"
+    assert load_dataset(f"ue-adl/comb-hair/v1:{path}")[0].task == "ue-adl/comb-hair/v1"
+    with pytest.raises(InputError, match="a trial of ue-adl/comb-hair/v1, not of ue-adl/drinking"):
+        load_dataset(f"ue-adl:{path}")
 
 
 def test_degrees_become_radians_and_time_is_100_hz(ue_adl: Path) -> None:

@@ -21,7 +21,7 @@ fit to the range of motion and the patient's speed, extract the keypoints.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata, resources
 from pathlib import Path
 from typing import ClassVar
@@ -33,6 +33,7 @@ from trajbench.robot import RobotProfile
 from trajbench.settings import Settings, near, setting
 from trajbench.types import JointSeries, Keypoints, Limits
 
+from .adl import DEMO_TASK, DRINKING, TASKS
 from .fit import FitReport, fit_to_limits
 from .keypoints import DEFAULT_K, MIN_K, extract_keypoints
 from .mirror import mirror, to_anatomical
@@ -77,17 +78,38 @@ class DatasetKind:
         return found
 
 
-def _load_ue_adl_spec(
-    arg: str, *, subjects: object, side: str | None, profile: RobotProfile | None
-) -> list[JointSeries]:
-    """``ue-adl:DIR``: a UE-ADL folder of subject folders, a subject folder or an angle file."""
-    if not Path(arg).exists():
-        raise InputError("no such UE-ADL file or folder", source=arg, field="dataset")
-    return load_ue_adl(arg, profile=profile)
+@dataclass(frozen=True)
+class _UeAdlLoader:
+    """``ue-adl:DIR`` (drinking) or ``TASK_ID:DIR``: the trials of one task in a UE-ADL folder of
+    subject folders, a subject folder or an angle file."""
+
+    task: str
+
+    def __call__(
+        self, arg: str, *, subjects: object, side: str | None, profile: RobotProfile | None
+    ) -> list[JointSeries]:
+        if not Path(arg).exists():
+            raise InputError("no such UE-ADL file or folder", source=arg, field="dataset")
+        found = load_ue_adl(arg, profile=profile, tasks=(self.task,))
+        wrong = [s for s in found if s.task != self.task]
+        if wrong:  # one file given as the path: its name says its task
+            raise InputError(f"the file is a trial of {wrong[0].task}, not of {self.task}",
+                             source=arg, field="dataset")  # fmt: skip
+        return found
 
 
 _PREFIXES: dict[str, DatasetKind] = {
-    "ue-adl": DatasetKind("ue-adl", _load_ue_adl_spec, "a UE-ADL folder, subject folder or file"),
+    "ue-adl": DatasetKind(
+        "ue-adl",
+        _UeAdlLoader(DRINKING),
+        f"drinking trials of a UE-ADL folder (the paper's task; {DRINKING})",
+    ),
+    **{
+        task.id: DatasetKind(
+            task.id, _UeAdlLoader(task.id), f"UE-ADL {task.name}: {task.description}"
+        )
+        for task in TASKS.values()
+    },
     "markers": DatasetKind(
         "markers",
         "trajbench.data.markers:load_markers_dataset",
@@ -355,7 +377,7 @@ def load_dataset(
     prefix, sep, arg = spec.partition(":")
     kinds = {k.prefix: k for k in dataset_kinds()}
     if spec == DEMO_SPEC:
-        found = load_ue_adl(demo_path(), profile=profile)
+        found = [replace(s, task=DEMO_TASK) for s in load_ue_adl(demo_path(), profile=profile)]
     elif sep and prefix in kinds:
         try:
             loader = kinds[prefix].load()

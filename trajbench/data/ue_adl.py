@@ -1,6 +1,7 @@
-"""Loader of the UE-ADL processed joint-angle files (``ADLnnnD{L,R}kangles.csv``).
+"""Loader of the UE-ADL processed joint-angle files (``ADLnnn{T}{L,R}kangles.csv``).
 
-The public UE-ADL database (Huang 2021, MiaH-kin/UE_ADLdatabase) stores one drinking trial per
+The public UE-ADL database (Huang 2021, MiaH-kin/UE_ADLdatabase) stores one trial of a task
+(``T``: D drinking, C comb hair, F reaching forward, A reaching across; :mod:`.adl`) per
 file: 100 Hz, no time column, joint angles in degrees, 10 Hz Butterworth-filtered, trimmed at
 movement onset and offset. The robot's four joints are read from the columns the robot profile
 names (GUIDE §1; ``RobotProfile.columns``); the other columns (finger velocity, scapula, shoulder
@@ -20,43 +21,62 @@ from trajbench.errors import InputError
 from trajbench.robot import RobotProfile, load_profile
 from trajbench.types import JOINT_NAMES, JointSeries, checked_side
 
+from .adl import DRINKING, TASK_LETTERS, TASKS, AdlTask, adl_task
 from .rawtable import read_csv_table
 from .units import angles_to_radians
 
 SAMPLE_RATE_HZ = 100.0
 """UE-ADL sampling rate [Hz]; the files carry no time column."""
 
-FILE_PATTERN = re.compile(r"^(?P<subject>.+?)D(?P<side>[LR])(?P<number>\d+)angles\.csv$")
-"""A drinking-trial angle file: subject, arm (L/R) and trial number, e.g. ``ADL001DL1angles.csv``.
+FILE_PATTERN = re.compile(
+    r"^(?P<subject>.+?)(?P<task>[DCFA])(?P<side>[LR])(?P<number>\d+)angles\.csv$"
+)
+"""A trial's angle file: subject, task letter, arm (L/R) and trial number, e.g.
+``ADL001DL1angles.csv`` (drinking) or ``ADL001CR3angles.csv`` (comb hair).
 
 The raw marker export (``ADL001DR1.csv``) and the static calibration (``ADL001_static.csv``) do
 not match: they are not angle files.
 """
 
-GLOB = "*D[LR]*angles.csv"
+GLOB = "*[DCFA][LR]*angles.csv"
 """Glob that preselects candidate angle files (each is then checked by :data:`FILE_PATTERN`)."""
 
 
 def parse_file_name(path: str | Path) -> tuple[str, str, str, int]:
     """Subject, side, trial id and trial number of a UE-ADL angle file name.
 
-    Example: ``ADL001DL1angles.csv`` -> ``("ADL001", "L", "DL1", 1)``.
+    Example: ``ADL001DL1angles.csv`` -> ``("ADL001", "L", "DL1", 1)``; the trial id starts with
+    the task's letter (``CR3`` for comb hair).
 
     Raises:
-        InputError: when the name does not follow ``<subject>D{L,R}<k>angles.csv``.
+        InputError: when the name does not follow ``<subject>{D,C,F,A}{L,R}<k>angles.csv``.
     """
+    match = _match(path)
+    side, number = match["side"], int(match["number"])
+    return match["subject"], side, f"{match['task']}{side}{match['number']}", number
+
+
+def file_task(path: str | Path) -> AdlTask:
+    """The task of a UE-ADL angle file, from its name (``ADL001CL1angles.csv``: comb hair).
+
+    Raises:
+        InputError: when the name is not a UE-ADL angle file name.
+    """
+    return TASK_LETTERS[_match(path)["task"]]
+
+
+def _match(path: str | Path) -> re.Match[str]:
     name = Path(path).name
     match = FILE_PATTERN.match(name)
     if match is None:
         raise InputError(
-            f"{name!r} is not a UE-ADL drinking-trial angle file name; expected "
-            "<subject>D{L,R}<k>angles.csv, e.g. ADL001DL1angles.csv",
+            f"{name!r} is not a UE-ADL angle file name; expected "
+            "<subject>{D,C,F,A}{L,R}<k>angles.csv, e.g. ADL001DL1angles.csv",
             source=str(path),
             field="file name",
             value=name,
         )
-    side, number = match["side"], int(match["number"])
-    return match["subject"], side, f"D{side}{match['number']}", number
+    return match
 
 
 def load_ue_adl_file(path: str | Path, *, profile: RobotProfile | None = None) -> JointSeries:
@@ -87,7 +107,8 @@ def load_ue_adl_file(path: str | Path, *, profile: RobotProfile | None = None) -
     raw = table.finite_columns(cols)
     q = angles_to_radians(raw, ("deg",) * len(JOINT_NAMES), profile.columns, source=table.source)
     t = np.arange(table.n_rows) / SAMPLE_RATE_HZ
-    return JointSeries(t, q, source=str(path), subject=subject, side=side, trial=trial)
+    return JointSeries(t, q, source=str(path), subject=subject, side=side, trial=trial,
+                       task=file_task(path).id)  # fmt: skip
 
 
 def _angle_files(folder: Path) -> list[Path]:
@@ -144,27 +165,47 @@ def load_ue_adl(
     subjects: Iterable[str] | str | None = None,
     side: str | None = None,
     profile: RobotProfile | None = None,
+    tasks: Iterable[str] = (DRINKING,),
 ) -> list[JointSeries]:
-    """Read every drinking trial under ``path`` (see :func:`find_ue_adl_files`).
+    """Read every trial of the given tasks under ``path`` (see :func:`find_ue_adl_files`).
 
     Args:
         path: a folder of subject folders, one subject folder, or one angle file.
         subjects: keep only these subject ids (``["ADL001", "ADL002"]`` or ``"ADL001,ADL002"``).
         side: keep only this arm, ``"L"`` or ``"R"``.
         profile: the robot profile (column names); the default profile when None.
+        tasks: task ids or names (:mod:`.adl`); drinking by default, the paper's task. One file
+            given as ``path`` is read whatever its task.
 
     Returns:
-        The trials in (subject, side, trial number) order; empty when nothing matches.
+        The trials in (subject, task, side, trial number) order; empty when nothing matches.
+
+    Raises:
+        InputError: an unknown task (with the known ids); a folder with angle files but none
+            of the tasks asked (names the file pattern looked for and the tasks found).
     """
     side = check_side(side, source=str(path))
     wanted = normalise_subjects(subjects)
+    letters = {adl_task(t).letter for t in tasks}
     profile = profile or load_profile()
+    files = find_ue_adl_files(path)
+    single = Path(path).is_file()
+    chosen = files if single else [f for f in files if file_task(f).letter in letters]
+    if files and not chosen:
+        found = sorted({file_task(f).id for f in files})
+        patterns = ", ".join(t.file_pattern for t in TASKS.values() if t.letter in letters)
+        raise InputError(
+            f"no angle files of the tasks asked ({patterns}); the folder holds {found}",
+            source=str(path),
+            field="task",
+        )
     series = []
-    for file in find_ue_adl_files(path):
+    for file in chosen:
         subject, file_side, _, _ = parse_file_name(file)
         if wanted is not None and subject.upper() not in wanted:
             continue
         if side is not None and file_side != side:
             continue
         series.append(load_ue_adl_file(file, profile=profile))
-    return series
+    order = {t.letter: i for i, t in enumerate(TASKS.values())}
+    return sorted(series, key=lambda s: (s.subject, order[s.trial[0]]))

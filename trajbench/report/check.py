@@ -105,6 +105,7 @@ def make_baseline(data: ReportData) -> dict[str, Any]:
             "host": e["host"],
             "finished_utc": e["finished_utc"],
             "config": {k: _norm(getattr(config, k)) for k in CONFIG_KEYS},
+            "tasks": data.tasks,
         },
         "tolerances": {
             **{k: asdict(v) for k, v in TOLERANCES.items()},
@@ -409,13 +410,17 @@ class CheckResult:
 
 
 def _config_warnings(baseline: dict[str, Any], data: ReportData) -> list[str]:
-    old = (baseline.get("source") or {}).get("config") or {}
+    source = baseline.get("source") or {}
+    old = source.get("config") or {}
     now = ExperimentConfig.from_dict(data.experiment["config"])
-    return [
+    warnings = [
         f"config {k!r} is {getattr(now, k)!r}, the baseline's is {old[k]!r}"
         for k in CONFIG_KEYS
         if k in old and _norm(old[k]) != _norm(getattr(now, k))
     ]
+    if "tasks" in source and source["tasks"] != data.tasks:
+        warnings.append(f"the tasks are {data.tasks}, the baseline's are {source['tasks']}")
+    return warnings
 
 
 def _norm(v: Any) -> Any:

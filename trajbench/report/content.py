@@ -116,6 +116,7 @@ def provenance_table(data: ReportData, generated_utc: str) -> Table:
         ("host", str(e["host"])),
         ("results database", str(data.db_path)),
         ("trials", str(len(data.trials))),
+        ("tasks", data.describe_tasks() or "none"),
         ("runs", str(len(data.runs))),
         ("report written (UTC)", f"{generated_utc} by trajbench {__version__}"),
     ]

@@ -93,6 +93,19 @@ class ReportData:
     experiment: dict[str, Any]
     runs: pd.DataFrame
     trials: pd.DataFrame
+
+    @property
+    def tasks(self) -> dict[str, int]:
+        """Per task id (``""``: the source named none), its number of trials, in first order."""
+        counts: dict[str, int] = {}
+        for task in self.trials["task"]:
+            counts[str(task)] = counts.get(str(task), 0) + 1
+        return counts
+
+    def describe_tasks(self) -> str:
+        """``ue-adl/drinking/v1 (15 trials)``, one entry a task."""
+        return ", ".join(f"{t or 'task not named'} ({n} trials)" for t, n in self.tasks.items())
+
     metrics: pd.DataFrame
 
     @property
