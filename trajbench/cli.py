@@ -56,10 +56,11 @@ def main() -> None:
 @click.option("--dt", type=float, default=0.01, show_default=True, help="Sample period [s].")
 @click.option(
     "--fit",
-    type=click.Choice(["reject", "clamp"]),
+    type=click.Choice(["reject", "clamp", "record"]),
     default="reject",
     show_default=True,
-    help="Angles outside the range of motion: reject the trial, or clamp and record.",
+    help="Angles outside the range of motion: reject the dataset, clamp them (recorded), or "
+    "record the trial as an outcome (every run of it infeasible, with the reason).",
 )
 @click.option(
     "--robot", default="rehab4dof", show_default=True, help="Robot profile name or TOML path."
@@ -284,6 +285,91 @@ def export(
 
 
 @main.command()
+@click.option(
+    "--dataset-dir",
+    default="../shared/data/ue_adl",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="The UE-ADL folder of subject folders.",
+)
+@click.option(
+    "--tasks",
+    default="all",
+    show_default=True,
+    help="'all' or a comma-separated list of task ids or names (see `trajbench list tasks`).",
+)
+@click.option(
+    "--planners",
+    default="all",
+    show_default=True,
+    help="'all' or a comma-separated list of planner ids.",
+)
+@click.option("--subjects", default=None, help="Only these subjects (comma-separated).")
+@click.option("--side", type=click.Choice(["L", "R"]), default=None, help="Only this arm.")
+@click.option("--seeds", type=int, default=1, show_default=True, help="Seeds a stochastic planner.")
+@click.option(
+    "--profile",
+    type=click.Choice(["quick", "paper"]),
+    default=None,
+    help="Training budget of learning planners (ppo) [default: quick].",
+)
+@click.option(
+    "--planner-opt",
+    "planner_opts",
+    multiple=True,
+    metavar="PLANNER.KEY=VALUE",
+    help="A planner's setting (repeatable), as for `trajbench run`.",
+)
+@click.option(
+    "--validate",
+    "validate_with",
+    type=click.Choice(["none", "mujoco"]),
+    default="none",
+    show_default=True,
+    help="Replay every plan on the MuJoCo model (the leaderboard's executed tracking error).",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default="reports/suite",
+    show_default=True,
+    help="Results folder (one experiment a task, leaderboard.md, leaderboard.csv).",
+)
+@executor_options
+@progress_option
+@handle_errors
+def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, side: str | None,
+          seeds: int, profile: str | None, planner_opts: tuple[str, ...], validate_with: str,
+          out_dir: str, executor: str, workers: int, ray_address: str | None, resume: bool,
+          progress: bool) -> None:  # fmt: skip
+    """Run the task suite (every task, subject, arm and trial with every planner) and write the
+    leaderboard. Trials the robot cannot do as recorded are kept as infeasible outcomes."""
+    from trajbench import registry
+    from trajbench.executors import make_executor
+    from trajbench.experiment import ExperimentConfig
+    from trajbench.planner_options import parse_planner_options
+    from trajbench.suite import SuiteConfig, run_suite, suite_tasks, write_leaderboard
+
+    selected = tuple(p.strip() for p in planners.split(","))
+    registry.resolve(list(selected))
+    experiment = ExperimentConfig(
+        planners=selected, subjects=split_list(subjects), side=side, seeds=seeds,
+        profile=profile, fit="record", planner_kwargs=parse_planner_options(planner_opts, selected),
+    )  # fmt: skip
+    config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment)
+    run_on = make_executor(executor, workers=workers, address=ray_address)
+    validate = None if validate_with == "none" else validate_with
+    experiments = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,
+                            validate=validate)  # fmt: skip
+    db = Path(out_dir) / "results.sqlite"
+    md, csv = write_leaderboard(db, experiments, out_dir)
+    click.echo(md.read_text(encoding="utf-8"))
+    ids = ", ".join(f"{t} {e}" for t, e in experiments.items())
+    click.echo(f"leaderboard: {md} and {csv}; results: {db} (experiments {ids})")
+
+
+@main.command()
 @click.argument("config_file", metavar="CONFIG", type=click.Path(dir_okay=False))
 @click.option(
     "--out",
@@ -491,6 +577,16 @@ def list_planners(settings_of: str | None) -> None:
         extra = f"  [needs trajbench[{spec.extra}]]" if spec.extra else ""
         extra += "" if spec.in_all else "  (not in 'all')"
         click.echo(f"{spec.name:<22} {spec.id:<25} {spec.description}{extra}")
+
+
+@list_.command(name="tasks")
+@handle_errors
+def list_tasks() -> None:
+    """List the benchmark's tasks (versioned ids, usable as --dataset TASK_ID:DIR)."""
+    from trajbench.data.adl import TASKS
+
+    for task in TASKS.values():
+        click.echo(f"{task.id:<26} {task.name:<14} {task.file_pattern:<32} {task.description}")
 
 
 @list_.command(name="datasets")

@@ -35,7 +35,9 @@ class ExperimentConfig:
         keypoints: number of keypoints K.
         seeds: number of seeds (0..seeds-1); deterministic planners run seed 0 only.
         dt: output sample period [s].
-        fit: ``reject`` or ``clamp`` angles outside the range of motion.
+        fit: ``reject`` (refuse the dataset), ``clamp`` (clip and record) or ``record`` (keep
+            the trial as an outcome: every run of it is ``infeasible`` with the reason) for a
+            trial whose angles leave the range of motion.
         robot: robot profile name or path.
         patient: patient profile path, or None.
         profile: training budget of learning planners (``quick``, ``paper``); None: each
@@ -108,16 +110,28 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
     )
     speed_scale = load_patient(config.patient).speed_scale if config.patient else 1.0
     trials = []
+    if config.fit not in FITS:
+        raise InputError(f"fit must be one of {list(FITS)}, got {config.fit!r}", field="fit",
+                         value=config.fit)  # fmt: skip
     for s in series:
         k = dataset_keypoints(config.dataset, config.keypoints, len(s.t))
-        prepared = prepare_trial(s, limits, k=k, fit=config.fit, speed_scale=speed_scale)
+        infeasible = ""
+        try:
+            prepared = prepare_trial(s, limits, k=k, fit=_fit_mode(config.fit),
+                                     speed_scale=speed_scale)  # fmt: skip
+        except InputError as exc:
+            if config.fit != "record" or exc.field not in ("q_min", "q_max"):
+                raise
+            infeasible = f"{exc.joint}: {exc.detail}" if exc.joint else exc.detail
+            prepared = prepare_trial(s, limits, k=k, fit="clamp", speed_scale=speed_scale)
         trials.append(
             TrialInput(
                 trial=prepared.trial_id,
                 keypoints=prepared.keypoints,
                 recorded=prepared.affected,
                 fit=asdict(prepared.fit),
-                notices=tuple(prepared.fit.notices(prepared.trial_id)),
+                notices=tuple(prepared.fit.notices(prepared.trial_id)) if not infeasible else (),
+                infeasible=infeasible,
             )
         )
     ids = [t.trial for t in trials]
@@ -125,6 +139,15 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         raise InputError(f"duplicate trial ids {dup}", source=config.dataset, field="trial")
     return trials
+
+
+FITS = ("reject", "clamp", "record")
+"""What :class:`ExperimentConfig`'s ``fit`` may be."""
+
+
+def _fit_mode(fit: str) -> str:
+    """The range-of-motion fit of one trial: ``record`` first tries ``reject``."""
+    return "reject" if fit == "record" else fit
 
 
 def with_ablation(planners: Sequence[str]) -> tuple[str, ...]:

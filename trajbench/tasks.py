@@ -38,6 +38,10 @@ class TrialInput:
         recorded: the affected-side recorded motion (mirrored, fitted).
         fit: the fit report as a dict.
         notices: what preparing the trial changed that a user must hear of (clipped angles).
+        infeasible: why the robot cannot do the trial as recorded (its angles leave the range
+            of motion), or ``""``; every run of such a trial is ``infeasible`` with this reason
+            and plans nothing (``fit="record"``; its keypoints are those of the clipped motion,
+            kept for the record).
     """
 
     trial: str
@@ -45,6 +49,7 @@ class TrialInput:
     recorded: JointSeries
     fit: dict[str, Any]
     notices: tuple[str, ...] = ()
+    infeasible: str = ""
 
     @property
     def task(self) -> str:

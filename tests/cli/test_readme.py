@@ -81,6 +81,9 @@ def short_form(args: list[str], shared: Path, tmp: Path) -> list[str]:
         small.write_text("\n".join([*top, "[space]", *space]) + "\n", encoding="utf-8")
         args = [*args[:2], str(small), *args[3:]]
         args = [*_replace(args, "--workers", "1"), "--no-progress"]
+    elif command == "suite":  # one task, one subject and arm, two planners
+        args = _replace(_replace(args, "--planners", "quintic,spline"), "--tasks", "drinking")
+        args += ["--subjects", "ADL001", "--side", "R", "--no-progress"]
     elif command == "train-ppo":
         args = [*_replace(args, "--dataset", str(DEMO_FILE)), "--no-progress"]
     return args
@@ -90,7 +93,7 @@ def test_the_readme_lists_commands() -> None:
     commands = readme_commands()
     assert len(commands) >= 15
     wanted = {"run", "check", "report", "export", "validate", "robot", "sweep", "train-ppo",
-              "data", "list"}  # fmt: skip
+              "data", "list", "suite"}  # fmt: skip
     assert {c.split()[1] for c in commands} >= wanted
 
 

@@ -1,0 +1,66 @@
+"""The task suite: one experiment a task in one results file, resumable, trials the robot cannot
+do kept as infeasible outcomes, and a leaderboard with success, paired subject-level intervals,
+failures and the mean rank over tasks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from trajbench.cli import main
+from trajbench.store import ResultsStore
+from trajbench.suite import leaderboard
+
+pytestmark = pytest.mark.shared
+
+PLANNERS = "quintic,spline,quintic-c4"
+
+
+def _suite(shared: Path, out: Path, *extra: str) -> str:
+    result = CliRunner().invoke(main, ["suite", "--dataset-dir", str(shared / "ue_adl"),
+                                       "--subjects", "ADL001,ADL002", "--side", "L",
+                                       "--planners", PLANNERS, "--tasks", "drinking,reach-forward",
+                                       "--out", str(out), "--no-progress", *extra])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    return result.output
+
+
+def test_the_suite_writes_a_leaderboard_and_resumes(shared_data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "suite"
+    text = _suite(shared_data, out)
+    assert "## ue-adl/drinking/v1" in text and "## ue-adl/reach-forward/v1" in text
+    assert "Mean rank over tasks" in text
+    with ResultsStore(out / "results.sqlite") as store:
+        experiments = store.experiments()
+        assert list(experiments["name"]) == ["suite:ue-adl/drinking/v1",
+                                             "suite:ue-adl/reach-forward/v1"]  # fmt: skip
+        ids = dict(zip(["ue-adl/drinking/v1", "ue-adl/reach-forward/v1"],
+                       experiments["id"].astype(int), strict=True))  # fmt: skip
+        runs = store.runs(ids["ue-adl/reach-forward/v1"])
+    infeasible = runs[runs["status"] == "infeasible"]
+    assert len(infeasible) and infeasible["message"].str.contains("range of motion").all()
+    per_trial = infeasible.groupby("trial")["planner"].nunique()
+    assert (per_trial == 3).all(), "a trial the robot cannot do fails for every planner alike"
+    board = leaderboard(out / "results.sqlite", ids)
+    forward = board.tasks[1]
+    assert forward.runs["quintic"] == 10 and forward.ok["quintic"] == 10 - len(per_trial)
+    drink = board.tasks[0]
+    assert drink.cells[("quintic", "jerk_score")].mean == pytest.approx(0.0, abs=1e-9)
+    assert drink.cells[("quintic-c4", "jerk_score")].mean > 50, "the minimum-jerk interpolant"
+    assert set(board.mean_rank) == {"quintic", "spline", "quintic-c4"}
+    frame = pd.read_csv(out / "leaderboard.csv")
+    assert {"task", "planner", "figure", "mean", "low", "high", "n"} == set(frame.columns)
+    _suite(shared_data, out, "--resume")
+    with ResultsStore(out / "results.sqlite") as store:
+        assert len(store.experiments()) == 2, "complete tasks are reused"
+
+
+def test_an_unknown_task_is_refused_with_the_known_ids(shared_data: Path, tmp_path: Path) -> None:
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--tasks", "comb",
+            "--out", str(tmp_path / "o")]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2 and "did you mean 'comb-hair'" in result.stderr
+    assert not (tmp_path / "o").exists()
