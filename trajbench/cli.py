@@ -26,6 +26,7 @@ from trajbench.cli_support import (
     units_option,
     write_output,
 )
+from trajbench.data.feasibility_cli import feasibility as feasibility_command
 from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
 from trajbench.report.cli import check_command, formats_option, report_command
@@ -531,6 +532,7 @@ def _settings_table(spec: Any) -> str:
 main.add_command(report_command)
 main.add_command(check_command)
 main.add_command(data_command)
+data_command.add_command(feasibility_command)
 main.add_command(robot_command)
 
 if __name__ == "__main__":

@@ -32,12 +32,16 @@ class AdlTask:
         letter: the task's letter in UE-ADL file names (``D`` in ``ADL001DL1angles.csv``).
         name: ``drinking``.
         description: one line.
+        default_keypoints: the number K of keypoints the task needs: the smallest K whose
+            minimum-jerk curve is within 1 deg RMS of the recorded motion on 9 trials of 10
+            (:func:`trajbench.data.keypoint_study.rule_keypoints`, ``docs/tasks.md``).
     """
 
     id: str
     letter: str
     name: str
     description: str
+    default_keypoints: int
 
     @property
     def file_pattern(self) -> str:
@@ -48,19 +52,21 @@ class AdlTask:
 TASKS: dict[str, AdlTask] = {
     t.id: t
     for t in (
-        AdlTask("ue-adl/drinking/v1", "D", "drinking", "drink from a cup and put it back"),
-        AdlTask("ue-adl/comb-hair/v1", "C", "comb-hair", "comb the hair from forehead to neck"),
+        AdlTask("ue-adl/drinking/v1", "D", "drinking", "drink from a cup and put it back", 20),
+        AdlTask("ue-adl/comb-hair/v1", "C", "comb-hair", "comb the hair from forehead to neck", 20),
         AdlTask(
             "ue-adl/reach-forward/v1",
             "F",
             "reach-forward",
             "touch a target as far forward as reachable",
+            5,
         ),
         AdlTask(
             "ue-adl/reach-across/v1",
             "A",
             "reach-across",
             "touch a target in front of the contralateral foot",
+            5,
         ),
     )
 }
