@@ -93,7 +93,7 @@ class LimitExcess:
         return self.excess > 0.0
 
     def describe(self) -> str:
-        """One line in degrees: ``shoulder_flex v_max: 173.3 deg/s > 120.0 (+53.3) at t = 1.2 s``."""
+        """One line in degrees: value, limit, excess and time of the worst sample."""
         unit = LIMIT_UNITS[self.limit]
         value, bound, excess = (float(np.rad2deg(x)) for x in (self.value, self.bound, self.excess))
         word = {"q_min": "<"}.get(self.limit, ">") if self.broken else "within"

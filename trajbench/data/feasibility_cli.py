@@ -36,7 +36,12 @@ def feasibility(
     from trajbench.errors import InputError
     from trajbench.robot import load_profile
 
-    from .feasibility import dataset_feasibility, feasibility_table, infeasible_trials, resolve_tasks
+    from .feasibility import (
+        dataset_feasibility,
+        feasibility_table,
+        infeasible_trials,
+        resolve_tasks,
+    )
 
     if not Path(dataset_dir).is_dir():
         raise InputError("no such folder", source=dataset_dir, field="dataset-dir")
