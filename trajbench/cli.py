@@ -309,6 +309,13 @@ def export(
 @click.option("--side", type=click.Choice(["L", "R"]), default=None, help="Only this arm.")
 @click.option("--seeds", type=int, default=1, show_default=True, help="Seeds a stochastic planner.")
 @click.option(
+    "--keypoints",
+    "n_keypoints",
+    type=int,
+    default=None,
+    help="Keypoints K of every task [default: each task's own, docs/tasks.md].",
+)
+@click.option(
     "--profile",
     type=click.Choice(["quick", "paper"]),
     default=None,
@@ -341,7 +348,7 @@ def export(
 @progress_option
 @handle_errors
 def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, side: str | None,
-          seeds: int, profile: str | None, planner_opts: tuple[str, ...], validate_with: str,
+          seeds: int, n_keypoints: int | None, profile: str | None, planner_opts: tuple[str, ...], validate_with: str,
           out_dir: str, executor: str, workers: int, ray_address: str | None, resume: bool,
           progress: bool) -> None:  # fmt: skip
     """Run the task suite (every task, subject, arm and trial with every planner) and write the
@@ -358,7 +365,7 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
         planners=selected, subjects=split_list(subjects), side=side, seeds=seeds,
         profile=profile, fit="record", planner_kwargs=parse_planner_options(planner_opts, selected),
     )  # fmt: skip
-    config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment)
+    config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment, n_keypoints)
     run_on = make_executor(executor, workers=workers, address=ray_address)
     validate = None if validate_with == "none" else validate_with
     experiments = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,

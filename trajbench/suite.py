@@ -91,13 +91,16 @@ class SuiteConfig:
         dataset_dir: the UE-ADL folder of subject folders.
         tasks: task ids (default: every task of :data:`~trajbench.data.adl.TASKS`).
         experiment: the settings every task's experiment shares (planners, subjects, side,
-            seeds, keypoints, dt, robot, patient, profile, planner options); its ``dataset``
-            and ``name`` are set per task.
+            seeds, dt, robot, patient, profile, planner options); its ``dataset`` and ``name``
+            are set per task.
+        keypoints: K for every task, or None for each task's own default
+            (:attr:`~trajbench.data.adl.AdlTask.default_keypoints`, ``docs/tasks.md``).
     """
 
     dataset_dir: str
     tasks: tuple[str, ...] = tuple(TASKS)
     experiment: ExperimentConfig = field(default_factory=lambda: ExperimentConfig(fit="record"))
+    keypoints: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", tuple(adl_task(t).id for t in self.tasks))
@@ -108,8 +111,9 @@ class SuiteConfig:
 
     def task_config(self, task: str) -> ExperimentConfig:
         """The experiment of one task."""
+        k = self.keypoints if self.keypoints is not None else adl_task(task).default_keypoints
         return replace(self.experiment, dataset=f"{task}:{self.dataset_dir}",
-                       name=f"{SUITE_PREFIX}{task}")  # fmt: skip
+                       name=f"{SUITE_PREFIX}{task}", keypoints=k)  # fmt: skip
 
 
 def run_suite(
