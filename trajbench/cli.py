@@ -349,8 +349,8 @@ def export(
 @handle_errors
 def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, side: str | None,
           seeds: int, n_keypoints: int | None, profile: str | None, planner_opts: tuple[str, ...],
-          validate_with: str, out_dir: str, executor: str, workers: int, ray_address: str | None, resume: bool,
-          progress: bool) -> None:  # fmt: skip
+          validate_with: str, out_dir: str, executor: str, workers: int,
+          ray_address: str | None, resume: bool, progress: bool) -> None:  # fmt: skip
     """Run the task suite (every task, subject, arm and trial with every planner) and write the
     leaderboard. Trials the robot cannot do as recorded are kept as infeasible outcomes."""
     from trajbench import registry
