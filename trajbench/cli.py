@@ -226,10 +226,11 @@ def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSe
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice(["csv", "json", "mot"]),
+    type=click.Choice(["csv", "json", "mot", "mcap"]),
     default="csv",
     show_default=True,
-    help="Metrics: csv or json. With --trajectories: csv, json (ROS JointTrajectory) or mot.",
+    help="Metrics: csv or json. With --trajectories: csv, json (ROS JointTrajectory) or mot. "
+    "mcap: plans and executed motions as a ROS 2 bag (needs trajbench[ros]; docs/ros.md).",
 )
 @click.option(
     "--trajectories",
@@ -244,13 +245,28 @@ def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSe
     "out_file",
     type=click.Path(),
     default=None,
-    help="Write here instead of standard output (with --trajectories: a folder).",
+    help="Write here instead of standard output (with --trajectories: a folder; with mcap: "
+    "the bag folder, new; default RESULTS/rosbag).",
+)
+@click.option(
+    "--ros-release",
+    type=click.Choice(["humble", "jazzy"]),
+    default="jazzy",
+    show_default=True,
+    help="json and mcap: check every plan against this release's JointTrajectoryController.",
+)
+@click.option(
+    "--ros-check",
+    type=click.Choice(["warn", "refuse"]),
+    default="warn",
+    show_default=True,
+    help="A plan the controller would refuse: name it on stderr, or write nothing (exit 1).",
 )
 @handle_errors
-def export(
-    results: str, fmt: str, trajectories: bool, experiment: int | None, out_file: str | None
-) -> None:
-    """Export the long metric table, or with --trajectories every plan.
+def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
+           out_file: str | None, ros_release: str, ros_check: str) -> None:  # fmt: skip
+    """Export the long metric table, with --trajectories every plan, or with --format mcap
+    every plan and executed motion as a ROS 2 bag.
 
     Metric columns: experiment, trial, planner, seed, status, joint, metric, value, unit (SI).
     """
@@ -259,6 +275,11 @@ def export(
     if fmt == "mot" and not trajectories:
         raise InputError("--format mot writes trajectories: add --trajectories", field="format")
     db = results_db(results)
+    if fmt == "mcap" or (trajectories and fmt == "json"):
+        from trajbench.ros.cli import export_ros
+
+        export_ros(db, fmt, experiment, out_file, ros_release, refuse=ros_check == "refuse")
+        return
     if trajectories:
         from trajbench.export import export_trajectories
 
