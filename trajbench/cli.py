@@ -29,6 +29,7 @@ from trajbench.cli_support import (
 from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
 from trajbench.report.cli import check_command, report_command
+from trajbench.ros.cli import COMMANDS as ros_commands
 from trajbench.validate.link.cli import robot as robot_command
 
 if TYPE_CHECKING:
@@ -548,6 +549,8 @@ main.add_command(report_command)
 main.add_command(check_command)
 main.add_command(data_command)
 main.add_command(robot_command)
+for _ros_command in ros_commands:  # robot ros2, robot ros2-sim (trajbench[ros])
+    robot_command.add_command(_ros_command)
 
 if __name__ == "__main__":
     main()

@@ -210,8 +210,9 @@ def export_mcap(
     plans = checked_plans(store, experiment_id, controller)
     if refuse:
         refuse_if_invalid(plans, controller)
-    for line in describe_violations(plans, controller) if warn else ():
-        warn(line)
+    if warn is not None:
+        for line in describe_violations(plans, controller):
+            warn(line)
     experiment = store.experiment(experiment_id)
     config = store.experiment_config(experiment_id)
     limits = store.limits(experiment_id)
