@@ -30,6 +30,7 @@ from trajbench.data.feasibility_cli import feasibility as feasibility_command
 from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
 from trajbench.report.cli import check_command, formats_option, report_command
+from trajbench.ros.cli import COMMANDS as ros_commands
 from trajbench.validate.link.cli import robot as robot_command
 
 if TYPE_CHECKING:
@@ -233,10 +234,11 @@ def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSe
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice(["csv", "json", "mot"]),
+    type=click.Choice(["csv", "json", "mot", "mcap"]),
     default="csv",
     show_default=True,
-    help="Metrics: csv or json. With --trajectories: csv, json (ROS JointTrajectory) or mot.",
+    help="Metrics: csv or json. With --trajectories: csv, json (ROS JointTrajectory) or mot. "
+    "mcap: plans and executed motions as a ROS 2 bag (needs trajbench[ros]; docs/ros.md).",
 )
 @click.option(
     "--trajectories",
@@ -251,13 +253,28 @@ def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSe
     "out_file",
     type=click.Path(),
     default=None,
-    help="Write here instead of standard output (with --trajectories: a folder).",
+    help="Write here instead of standard output (with --trajectories: a folder; with mcap: "
+    "the bag folder, new; default RESULTS/rosbag).",
+)
+@click.option(
+    "--ros-release",
+    type=click.Choice(["humble", "jazzy"]),
+    default="jazzy",
+    show_default=True,
+    help="json and mcap: check every plan against this release's JointTrajectoryController.",
+)
+@click.option(
+    "--ros-check",
+    type=click.Choice(["warn", "refuse"]),
+    default="warn",
+    show_default=True,
+    help="A plan the controller would refuse: name it on stderr, or write nothing (exit 1).",
 )
 @handle_errors
-def export(
-    results: str, fmt: str, trajectories: bool, experiment: int | None, out_file: str | None
-) -> None:
-    """Export the long metric table, or with --trajectories every plan.
+def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
+           out_file: str | None, ros_release: str, ros_check: str) -> None:  # fmt: skip
+    """Export the long metric table, with --trajectories every plan, or with --format mcap
+    every plan and executed motion as a ROS 2 bag.
 
     Metric columns: experiment, trial, planner, seed, status, joint, metric, value, unit (SI).
     """
@@ -266,6 +283,11 @@ def export(
     if fmt == "mot" and not trajectories:
         raise InputError("--format mot writes trajectories: add --trajectories", field="format")
     db = results_db(results)
+    if fmt == "mcap" or (trajectories and fmt == "json"):
+        from trajbench.ros.cli import export_ros
+
+        export_ros(db, fmt, experiment, out_file, ros_release, refuse=ros_check == "refuse")
+        return
     if trajectories:
         from trajbench.export import export_trajectories
 
@@ -637,6 +659,8 @@ main.add_command(check_command)
 main.add_command(data_command)
 data_command.add_command(feasibility_command)
 main.add_command(robot_command)
+for _ros_command in ros_commands:  # robot ros2, robot ros2-sim (trajbench[ros])
+    robot_command.add_command(_ros_command)
 
 if __name__ == "__main__":
     main()
