@@ -3,7 +3,8 @@
 A name is ``/trajbench/DATASET/SUBJECT/TRIAL/PLANNER/sSEED/joint_trajectory`` for a plan and
 ``.../joint_states/SOURCE`` for an executed motion (``mujoco``, ``mujoco_servo``, ``link``,
 ``ros2``). The project's trials are named ``SUBJECT/TRIAL`` and the trial's id holds the task
-letter (``DR1``: drinking, trial 1), so the task is part of the name without a field of its own.
+letter (``DR1``: drinking, trial 1); a task's dataset spec (``ue-adl/comb-hair/v1:DIR``) gives
+the dataset token ``ue_adl_comb_hair_v1``, so the task id is part of the name too.
 Every token is made a valid ROS 2 name token: letters, digits and single underscores, not
 starting with a digit.
 """
