@@ -15,9 +15,15 @@ motion, no per-trial or per-subject fit) and prints:
 - with ``--alternatives``, the worst r and RMS of other choices of the convention (shoulder
   parent, elbow axes), to show why the convention is what it is;
 - with ``--swaps``, per cluster the smallest largest-residual that a swap of two of its
-  markers leaves (what the swap check can and cannot see).
+  markers leaves (what the swap check can and cannot see);
+- with ``--tasks``, instead of the drinking tables, the raw first trial of every task (drinking,
+  comb hair, reaching forward, reaching across) and arm, with the same pipeline and marker set:
+  per trial r / RMS, then per task and joint the median and worst r and RMS over subjects and
+  arms, the counts passing the targets, the refused trials with their one-line reasons, and why
+  each missing trial misses (the joint's published range, a published file of another motion).
 
-Run: ``python benchmarks/markers.py [--data ../shared/data/ue_adl] [--alternatives] [--swaps]``.
+Run: ``python benchmarks/markers.py [--data ../shared/data/ue_adl] [--alternatives] [--swaps]
+[--tasks]``.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from trajbench.data.markers.agreement import (
 from trajbench.data.markers.angles import davenport, elbow_axes, relative
 from trajbench.data.markers.calibration import rigid_fit
 from trajbench.data.markers.markerset import load_markerset
+from trajbench.data.markers.tasks import TaskOutcome, run_trial, task_table, task_trials
 from trajbench.data.ue_adl import load_ue_adl_file
 from trajbench.types import JOINT_NAMES
 
@@ -207,15 +214,82 @@ def swaps(rows: list) -> None:
         print(f"  {cluster:<8} smallest residual {1e3 * least:5.1f} mm{tail}")
 
 
+def _cells(cmp) -> str:
+    return "  ".join(f"{a.r:6.3f} {a.rms_deg:5.2f}" for a in cmp.joints)
+
+
+def _why(o: TaskOutcome) -> str:
+    """Why a computed trial misses the targets, from the figures."""
+    c = o.comparison
+    assert c is not None
+    if not c.speed_follows:
+        other = o.other_arm
+        told = ""
+        if other is not None:
+            worst_r = min(a.r for a in other.joints)
+            worst_rms = max(a.rms_deg for a in other.joints)
+            told = (f"; against the other arm of the recording: worst r {worst_r:.3f}, "
+                    f"worst RMS {worst_rms:.2f} deg")  # fmt: skip
+        return f"published finger speed r {c.speed_r:.2f} with the fingertip's{told}"
+    return "; ".join(
+        f"{SHORT[a.joint]} r {a.r:.4f} (published range {a.range_deg:.1f} deg, RMS "
+        f"{a.rms_deg:.2f}, after offset {a.sd_deg:.2f})"
+        for a in c.joints
+        if not a.meets_targets
+    )
+
+
+def tasks_table(root: Path) -> bool:
+    """Print the agreement on every task's raw first trials; True when every trial meets it."""
+    outcomes = [run_trial(t) for t in task_trials(root)]
+    print("Agreement of the raw first trial of every task and arm with its published angles")
+    print(f"(marker set ue_adl, arm from the motion, no per-task fit; targets r >= "
+          f"{TARGET_MIN_R}, RMS <= {TARGET_MAX_RMS_DEG:g} deg)\n")  # fmt: skip
+    head = "  ".join(f"{SHORT[j]:>3} r  RMS " for j in JOINT_NAMES)
+    print(f"{'trial':<10} {'arm':<3} {'spd r':>5}  {head}  targets")
+    for o in outcomes:
+        c = o.comparison
+        if c is None:
+            print(f"{o.trial.name:<10} REFUSED")
+            continue
+        ok = "met" if o.meets_targets else "MISSED"
+        print(f"{o.trial.name:<10} {o.side_found:<3} {c.speed_r:5.2f}  {_cells(c)}  {ok}")
+    print(f"\n{'task':<24} {'joint':<4} {'n':>2} {'r median':>8} {'worst':>6} "
+          f"{'RMS median':>10} {'worst':>6}  {'r ok':>4} {'RMS ok':>6} {'both':>4}")  # fmt: skip
+    for row in task_table(outcomes):
+        print(f"{row.task.id:<24} {SHORT[row.joint]:<4} {row.n:2d} {row.median_r:8.3f} "
+              f"{row.worst_r:6.3f} {row.median_rms_deg:10.2f} {row.worst_rms_deg:6.2f}  "
+              f"{row.passing_r:4d} {row.passing_rms:6d} {row.passing:4d}")  # fmt: skip
+    print()
+    for task in dict.fromkeys(o.trial.task for o in outcomes):
+        mine = [o for o in outcomes if o.trial.task == task]
+        met = sum(o.meets_targets for o in mine)
+        refused = sum(o.refused is not None for o in mine)
+        print(f"{task.id}: {met} of {len(mine)} trials meet the targets on all four joints, "
+              f"{refused} refused")  # fmt: skip
+    refused = [o for o in outcomes if o.refused is not None]
+    print(f"\nrefused trials: {len(refused)}")
+    for o in refused:
+        print(f"  {o.trial.name}: {o.refused}")
+    missed = [o for o in outcomes if o.comparison is not None and not o.meets_targets]
+    print(f"\ntrials computed that miss a target: {len(missed)}")
+    for o in missed:
+        print(f"  {o.trial.name}: {_why(o)}")
+    return not missed and not refused
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="UE-ADL folder")
     parser.add_argument("--alternatives", action="store_true", help="other convention choices")
     parser.add_argument("--swaps", action="store_true", help="what a swap of two markers leaves")
+    parser.add_argument("--tasks", action="store_true", help="every task's raw first trials")
     args = parser.parse_args()
     if not args.data.is_dir():
         print(f"no UE-ADL data at {args.data}", file=sys.stderr)
         return 2
+    if args.tasks:
+        return 0 if tasks_table(args.data) else 1
     rows = trials(args.data)
     done = agreement_table(rows)
     quality_table(done)
