@@ -24,6 +24,7 @@ check the step against ``PPO.train`` on the same rollout and parameters.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -78,24 +79,195 @@ class UpdateStats:
     grad_norm: float
 
 
-class _StackedLinear(th.autograd.Function):
-    """y = x·Wᵀ + b for every seed at once, x (S, n, in), W (S, out, in), b (S, out).
+@dataclass(frozen=True)
+class _Pass:
+    """One forward pass of every seed's networks: what the hand-written backward needs.
 
-    Autograd's own backward of ``baddbmm(b, x, Wᵀ)`` computes the weight's gradient as xᵀ·g in
-    the transposed layout and copies it into W's; this one computes gᵀ·x in W's layout, and no
-    input gradient where none is needed (the states).
+    Attributes:
+        obs: the states, shape (S, n, obs_dim).
+        pi: the actor's hidden layers after their activation, each (S, n, width).
+        vf: the critic's hidden layers after their activation, each (S, n, width).
+        mean: mean actions, shape (S, n, action_dim).
+        log_std_raw: log σ before the clamp, shape (S, n, action_dim).
+        log_std: log σ, clamped to the policy's bounds, shape (S, n, action_dim).
+        value: values, shape (S, n).
     """
 
-    @staticmethod
-    def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
-        ctx.save_for_backward(x, weight)
-        return th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+    obs: th.Tensor
+    pi: list[th.Tensor]
+    vf: list[th.Tensor]
+    mean: th.Tensor
+    log_std_raw: th.Tensor
+    log_std: th.Tensor
+    value: th.Tensor
 
-    @staticmethod
-    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, th.Tensor, th.Tensor]:
-        x, weight = ctx.saved_tensors
-        grad_x = th.bmm(grad, weight) if ctx.needs_input_grad[0] else None
-        return grad_x, th.bmm(grad.transpose(1, 2), x), grad.sum(1)
+    def rows(self, idx: th.Tensor) -> _Pass:
+        """The pass at the interactions ``idx`` (S, b) of each seed."""
+        seeds = th.arange(idx.shape[0]).unsqueeze(1)
+        return _Pass(self.obs[seeds, idx], [h[seeds, idx] for h in self.pi],
+                     [h[seeds, idx] for h in self.vf], self.mean[seeds, idx],
+                     self.log_std_raw[seeds, idx], self.log_std[seeds, idx],
+                     self.value[seeds, idx])  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Coefficients:
+    """The seeds' clip ε (S, 1), entropy coefficient β (S,) and value coefficient c_v (S,)."""
+
+    clip: th.Tensor
+    ent_coef: th.Tensor
+    vf_coef: th.Tensor
+
+
+@dataclass(frozen=True)
+class _Losses:
+    """One minibatch's losses per seed, each shape (S,): ``PPO.train``'s terms and logs."""
+
+    policy: th.Tensor
+    value: th.Tensor
+    entropy: th.Tensor
+    clip_fraction: th.Tensor
+    approx_kl: th.Tensor
+    total: th.Tensor
+
+
+def _head(
+    log_prob: th.Tensor,
+    entropy: th.Tensor,
+    value: th.Tensor,
+    old_log_prob: th.Tensor,
+    adv: th.Tensor,
+    returns: th.Tensor,
+    coefs: _Coefficients,
+) -> tuple[_Losses, th.Tensor, th.Tensor, th.Tensor]:
+    """``PPO.train``'s loss of one minibatch, per seed, and its gradient with respect to
+    log π, the entropy and the value, taken as autograd takes it (a tie of the minimum sends
+    half the gradient each way; the clamps pass it inside their bounds, edges included).
+
+    Args:
+        log_prob: log π(a|s), shape (S, b).
+        entropy: entropies, shape (S, b).
+        value: values, shape (S, b).
+        old_log_prob: the rollout's log π, shape (S, b).
+        adv: advantages (normalised as ``PPO.train`` does), shape (S, b).
+        returns: the returns R, shape (S, b).
+        coefs: the seeds' ε, β and c_v.
+
+    Returns:
+        (losses, ∂L/∂log π, ∂L/∂H, ∂L/∂V), the gradients of shape (S, b).
+    """
+    b = log_prob.shape[1]
+    log_ratio = log_prob - old_log_prob
+    ratio = th.exp(log_ratio)
+    low, high = 1 - coefs.clip, 1 + coefs.clip
+    unclipped, clipped = adv * ratio, adv * th.clamp(ratio, low, high)
+    policy_loss = -th.min(unclipped, clipped).mean(1)
+    error = returns - value
+    value_loss = (error**2).mean(1)
+    entropy_loss = -entropy.mean(1)
+    total = policy_loss + coefs.ent_coef * entropy_loss + coefs.vf_coef * value_loss
+    losses = _Losses(policy_loss, value_loss, entropy_loss,
+                     ((ratio - 1).abs() > coefs.clip).float().mean(1),
+                     ((ratio - 1) - log_ratio).mean(1), total)  # fmt: skip
+    share = th.where(unclipped == clipped, -0.5 / b, -1.0 / b)
+    g_unclipped = share.masked_fill(unclipped > clipped, 0.0)
+    g_clipped = share.masked_fill(unclipped < clipped, 0.0) * ((ratio >= low) & (ratio <= high))
+    g_log_prob = (g_unclipped + g_clipped) * adv * ratio
+    g_entropy = (-coefs.ent_coef / b).unsqueeze(1).expand_as(entropy)
+    g_value = (coefs.vf_coef * (-2.0 / b)).unsqueeze(1) * error
+    return losses, g_log_prob, g_entropy, g_value
+
+
+_ONEDNN_MIN = 64
+"""A product goes to oneDNN when both dimensions of its weight are at least this (the hidden
+layers; the narrow first layer and heads stay batched, where ``bmm`` is the faster)."""
+
+
+@functools.cache
+def onednn_available() -> bool:
+    """Whether torch's oneDNN linear (``torch.ops.mkldnn._linear_pointwise``) runs here and
+    agrees with ``addmm`` on a test product (to float32 rounding)."""
+    try:
+        if not th.backends.mkldnn.is_available():
+            return False
+        gen = th.Generator().manual_seed(0)
+        x, w = th.rand(8, 96, generator=gen), th.rand(80, 96, generator=gen)
+        b = th.rand(80, generator=gen)
+        with th.no_grad():
+            got = th.ops.mkldnn._linear_pointwise(x, w, b, "relu", [None], "")
+            want = th.relu(th.addmm(b, x, w.t()))
+        return bool(th.allclose(got, want, rtol=1e-5, atol=1e-5))
+    except (RuntimeError, AttributeError, NotImplementedError):
+        return False
+
+
+class _Products:
+    """The step's matrix products for every seed at once: y = act(x·Wᵀ + b), g·W and gᵀ·x.
+
+    x (S, n, in), W (S, out, in), g (S, n, out). The hidden layers' products (both dimensions
+    of W at least :data:`_ONEDNN_MIN`) go to torch's oneDNN linear, one call a seed, when
+    ``onednn``: torch's float32 ``bmm`` calls MKL, whose generic path on this AMD CPU runs at
+    about 90 GFLOP/s, and oneDNN's AVX-512 kernels at about 150 (§8.1.1 of docs/ppo.md). The
+    others are batched (``baddbmm``, ``bmm``). Either way in float32, the same products to
+    rounding. The seeds' results of a oneDNN product are stacked into a buffer kept for the
+    next call with the same ``key`` when ``reuse`` is set (the caller no longer needs the
+    previous result then).
+
+    Args:
+        onednn: use oneDNN for the large products.
+    """
+
+    def __init__(self, onednn: bool) -> None:
+        self.onednn = onednn
+        self.reuse = False
+        self._buffers: dict[str, th.Tensor] = {}
+
+    def _large(self, rows: int, cols: int) -> bool:
+        return self.onednn and min(rows, cols) >= _ONEDNN_MIN
+
+    def _stack(self, parts: list[th.Tensor], key: str) -> th.Tensor:
+        if not self.reuse:
+            return th.stack(parts)
+        shape = (len(parts), *parts[0].shape)
+        buffer = self._buffers.get(key)
+        if buffer is None or buffer.shape != shape:
+            buffer = self._buffers[key] = th.empty(shape, dtype=parts[0].dtype)
+        return th.stack(parts, out=buffer)
+
+    def linear(
+        self, x: th.Tensor, weight: th.Tensor, bias: th.Tensor, activation: str | None, key: str
+    ) -> th.Tensor:
+        """act(x·Wᵀ + b), activation ``"relu"``, ``"tanh"`` or None, (S, n, in) -> (S, n, out)."""
+        if self._large(weight.shape[1], weight.shape[2]):
+            attr = activation or "none"
+            return self._stack([_onednn_linear(x[s], weight[s], bias[s], attr)
+                                for s in range(x.shape[0])], f"y:{key}")  # fmt: skip
+        y = th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+        if activation == "relu":
+            return y.relu_()
+        return y.tanh_() if activation == "tanh" else y
+
+    def input_grad(self, g: th.Tensor, weight: th.Tensor, key: str) -> th.Tensor:
+        """∂L/∂x = g·W, (S, n, out) -> (S, n, in)."""
+        if self._large(weight.shape[1], weight.shape[2]):
+            return self._stack([_onednn_linear(g[s], weight[s].t(), None, "none")
+                                for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
+        return th.bmm(g, weight)
+
+    def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
+        """∂L/∂W = gᵀ·x in W's layout (S, out, in), from g (S, n, out) and x (S, n, in)."""
+        out, width = g.shape[2], x.shape[2]
+        if self._large(out, width):
+            return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
+                                for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
+        if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
+            return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
+        return th.bmm(g.transpose(1, 2), x)
+
+
+def _onednn_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None, attr: str) -> th.Tensor:
+    """attr(x·Wᵀ + b) by oneDNN, x (n, in), W (out, in)."""
+    return cast(th.Tensor, th.ops.mkldnn._linear_pointwise(x, weight, bias, attr, [None], ""))
 
 
 def _layers(sequential: nn.Module) -> tuple[list[nn.Linear], type[nn.Module] | None]:
@@ -154,12 +326,14 @@ class StackedUpdate:
 
     Args:
         models: PPO models with the same :func:`stack_key` (not None).
+        onednn: the large products through oneDNN (:class:`_Products`); None: when
+            :func:`onednn_available`.
 
     Raises:
         ValueError: when the models cannot share a stacked step.
     """
 
-    def __init__(self, models: Sequence[PPO]) -> None:
+    def __init__(self, models: Sequence[PPO], *, onednn: bool | None = None) -> None:
         keys = {stack_key(m) for m in models}
         if not models or None in keys or len(keys) > 1:
             raise ValueError("the models cannot share a stacked step")
@@ -193,23 +367,41 @@ class StackedUpdate:
         vf, _ = _layers(first.mlp_extractor.value_net)
         self._pi = [prefix[id(m)] for m in pi]
         self._vf = [prefix[id(m)] for m in vf]
-        self._activation = th.relu if activation in (None, nn.ReLU) else th.tanh
+        relu = activation in (None, nn.ReLU)
+        self._activation = "relu" if relu else "tanh"
+        self._activation_backward = (_relu_backward if relu
+                                     else th.ops.aten.tanh_backward)  # fmt: skip
+        self._products = _Products(onednn_available() if onednn is None else onednn)
         self._bounds = first.log_std_bounds
         self._share = first.share_states
         self._released = False
+        self._rollout: tuple[_Pass, tuple[int, ...]] | None = None
+
+    def _weights(self, name: str) -> tuple[th.Tensor, th.Tensor]:
+        return self.params[f"{name}.weight"].detach(), self.params[f"{name}.bias"].detach()
 
     def _linear(self, name: str, x: th.Tensor) -> th.Tensor:
-        """All seeds' layer ``name`` on x (S, n, in) -> (S, n, out)."""
-        weight, bias = self.params[f"{name}.weight"], self.params[f"{name}.bias"]
-        return cast(th.Tensor, _StackedLinear.apply(x, weight, bias))
+        """All seeds' layer ``name``: y = x·Wᵀ + b, x (S, n, in) -> (S, n, out)."""
+        return self._products.linear(x, *self._weights(name), None, name)
 
-    def _mlp(self, names: list[str], x: th.Tensor) -> th.Tensor:
-        for name in names:
-            x = self._activation(self._linear(name, x))
-        return x
+    def _forward(self, obs: th.Tensor) -> _Pass:
+        """Every seed's networks on ``obs`` (S, n, obs_dim), keeping what the backward needs."""
+        with th.no_grad():
+            hidden: dict[str, list[th.Tensor]] = {"pi": [], "vf": []}
+            for net, names in (("pi", self._pi), ("vf", self._vf)):
+                h = obs
+                for name in names:
+                    h = self._products.linear(h, *self._weights(name), self._activation, name)
+                    hidden[net].append(h)
+            mean = self._linear("action_net", hidden["pi"][-1])
+            base = self.params["log_std"].detach().unsqueeze(1)
+            raw = base + self._linear("log_std_head", hidden["pi"][-1])
+            log_std = th.clamp(raw, *self._bounds)
+            value = self._linear("value_net", hidden["vf"][-1]).squeeze(-1)
+        return _Pass(obs, hidden["pi"], hidden["vf"], mean, raw, log_std, value)
 
     def outputs(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Mean action, log σ (eq. 6) and value of every seed's policy.
+        """Mean action, log σ (eq. 6) and value of every seed's policy, without gradients.
 
         Args:
             obs: states, shape (S, n, obs_dim).
@@ -217,61 +409,175 @@ class StackedUpdate:
         Returns:
             (mean (S, n, action_dim), log σ (S, n, action_dim), value (S, n)).
         """
-        latent_pi = self._mlp(self._pi, obs)
-        latent_vf = self._mlp(self._vf, obs)
-        mean = self._linear("action_net", latent_pi)
-        base = self.params["log_std"].unsqueeze(1)
-        log_std = th.clamp(base + self._linear("log_std_head", latent_pi), *self._bounds)
-        value = self._linear("value_net", latent_vf).squeeze(-1)
-        return mean, log_std, value
+        out = self._forward(obs)
+        return out.mean, out.log_std, out.value
 
-    def evaluate(
-        self, obs: th.Tensor, actions: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Values, log-likelihoods and entropies of ``actions`` at ``obs``, every seed, as the
-        policy's ``evaluate_actions``.
+    def rollout_outputs(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """:meth:`outputs` at a rollout's states, kept for the update's first minibatch.
+
+        When the next :meth:`train` finds the same states in the rollout buffers and the
+        parameters unchanged since (no step, no write), its first minibatch takes the rows of
+        this pass instead of running the networks again (stable-baselines3 runs them again on
+        the same states and parameters: the same values, to rounding).
 
         Args:
-            obs: states, shape (S, n, obs_dim).
-            actions: actions, shape (S, n, action_dim).
+            obs: the rollout's states in interaction order, shape (S, n_steps, obs_dim).
 
         Returns:
-            (values (S, n), log π(a|s) (S, n), entropy (S, n)).
+            As :meth:`outputs`.
+        """
+        out = self._forward(obs)
+        self._rollout = (out, self._versions())
+        return out.mean, out.log_std, out.value
+
+    def _versions(self) -> tuple[int, ...]:
+        """The parameters' version counters (every in-place write moves them)."""
+        return tuple(p._version for p in self.params.values())
+
+    def _backward(
+        self, out: _Pass, g_mean: th.Tensor, g_log_std: th.Tensor, g_value: th.Tensor
+    ) -> list[th.Tensor]:
+        """The gradient of every parameter (in ``self._order``) from those of the outputs.
+
+        Args:
+            out: the forward pass.
+            g_mean: ∂L/∂mean, shape (S, n, action_dim).
+            g_log_std: ∂L/∂(log σ before the clamp), shape (S, n, action_dim).
+            g_value: ∂L/∂V, shape (S, n).
+        """
+        grads: dict[str, th.Tensor] = {"log_std": g_log_std.sum(1)}
+        latent = out.pi[-1]
+        self._linear_grads("action_net", g_mean, latent, grads)
+        self._linear_grads("log_std_head", g_log_std, latent, grads)
+        mean_w, log_std_w = self._weights("action_net")[0], self._weights("log_std_head")[0]
+        g = th.baddbmm(th.bmm(g_mean, mean_w), g_log_std, log_std_w)
+        self._mlp_grads(self._pi, out.obs, out.pi, g, grads)
+        g_v = g_value.unsqueeze(-1)
+        self._linear_grads("value_net", g_v, out.vf[-1], grads)
+        self._mlp_grads(self._vf, out.obs, out.vf, th.bmm(g_v, self._weights("value_net")[0]),
+                        grads)  # fmt: skip
+        return [grads[name] for name in self._order]
+
+    def _linear_grads(
+        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, th.Tensor]
+    ) -> None:
+        """∂L/∂W = gᵀ·x (in W's layout) and ∂L/∂b = Σ g of layer ``name``, g (S, n, out)."""
+        grads[f"{name}.weight"] = self._products.weight_grad(g, x, name)
+        grads[f"{name}.bias"] = g.sum(1)
+
+    def _mlp_grads(
+        self,
+        names: list[str],
+        obs: th.Tensor,
+        hidden: list[th.Tensor],
+        g: th.Tensor,
+        grads: dict[str, th.Tensor],
+    ) -> None:
+        """Back through an MLP from ∂L/∂(its output) ``g``; no gradient of the states."""
+        for k in reversed(range(len(names))):
+            g = self._activation_backward(g, hidden[k])
+            self._linear_grads(names[k], g, obs if k == 0 else hidden[k - 1], grads)
+            if k:
+                g = self._products.input_grad(g, self._weights(names[k])[0], names[k])
+
+    def _rows(self, obs: th.Tensor, idx: th.Tensor, first: bool) -> _Pass:
+        """The forward pass at the minibatch ``idx`` (S, b) of the rollout states ``obs``: the
+        rollout's own pass when it still holds (``first`` minibatch of the update), else a new
+        one."""
+        kept, self._rollout = self._rollout, None
+        if (first and kept is not None and kept[1] == self._versions()
+                and kept[0].obs.shape == obs.shape and th.equal(kept[0].obs, obs)):  # fmt: skip
+            return kept[0].rows(idx)
+        return self._forward(obs[th.arange(self.size).unsqueeze(1), idx])
+
+    def _minibatch(
+        self,
+        obs: th.Tensor,
+        idx: th.Tensor,
+        first: bool,
+        actions: th.Tensor,
+        old_log_prob: th.Tensor,
+        adv: th.Tensor,
+        returns: th.Tensor,
+        coefs: _Coefficients,
+    ) -> tuple[_Losses, list[th.Tensor]]:
+        """The losses of one minibatch and every seed's gradient (``self._order``).
+
+        Args:
+            obs: the rollout's states, shape (S, n_steps, obs_dim).
+            idx: the minibatch's interactions, shape (S, b).
+            first: the update's first minibatch (the rollout's pass may serve).
+            actions: the minibatch's actions, shape (S, b, action_dim).
+            old_log_prob: their log π at the rollout, shape (S, b).
+            adv: their advantages, normalised, shape (S, b).
+            returns: their returns, shape (S, b).
+            coefs: the seeds' clip ε, β, c_v.
         """
         if not self._share:
-            mean, log_std, value = self.outputs(obs)
+            out = self._rows(obs, idx, first)
+            mean, log_std, value = out.mean, out.log_std, out.value
             std = log_std.exp()  # torch's Normal, as DiagGaussianDistribution builds it
-            log_prob = -((actions - mean) ** 2) / (2 * std**2) - std.log() - _LOG_SQRT_2PI
-            entropy = 0.5 + _LOG_SQRT_2PI + th.log(std)
-            return value, log_prob.sum(-1), entropy.sum(-1)
+            diff = actions - mean
+            var = std**2
+            log_prob = (-(diff**2) / (2 * var) - std.log() - _LOG_SQRT_2PI).sum(-1)
+            entropy = (0.5 + _LOG_SQRT_2PI + th.log(std)).sum(-1)
+            losses, g_log_prob, g_entropy, g_value = _head(
+                log_prob, entropy, value, old_log_prob, adv, returns, coefs
+            )
+            g_log_prob = g_log_prob.unsqueeze(-1)
+            g_mean = g_log_prob * diff / var
+            g_log_std = g_log_prob * (diff * diff / var - 1) + g_entropy.unsqueeze(-1)
+            return losses, self._backward(
+                out, g_mean, self._clamp_grad(g_log_std, out.log_std_raw), g_value
+            )
         # Once per distinct state of each seed's minibatch (padded to the largest count).
-        parts = [distinct_states(o) for o in obs]
+        self._rollout = None
+        seeds = th.arange(self.size).unsqueeze(1)
+        parts = [distinct_states(o) for o in obs[seeds, idx]]
         width = max(d.shape[0] for d, _ in parts)
         rows = th.stack([th.cat([d, d[:1].expand(width - d.shape[0], -1)]) for d, _ in parts])
-        index = th.stack([inv for _, inv in parts]) + th.arange(self.size).unsqueeze(1) * width
-        mean, log_std, value = self.outputs(rows)
-        flat = index.reshape(-1)
-        dim = mean.shape[-1]
-        mean = mean.reshape(-1, dim)[flat]
-        log_std = log_std.reshape(-1, dim)[flat]
-        value = value.reshape(-1)[flat].reshape(index.shape)
-        log_prob = gaussian_log_prob(mean, log_std, actions.reshape(-1, dim))
-        entropy = gaussian_entropy(log_std)
-        return value, log_prob.reshape(index.shape), entropy.reshape(index.shape)
+        flat = (th.stack([inv for _, inv in parts]) + seeds * width).reshape(-1)
+        out = self._forward(rows)
+        dim = out.mean.shape[-1]
+        mean = out.mean.reshape(-1, dim)[flat]
+        log_std = out.log_std.reshape(-1, dim)[flat]
+        value = out.value.reshape(-1)[flat].reshape(idx.shape)
+        flat_actions = actions.reshape(-1, dim)
+        log_prob = gaussian_log_prob(mean, log_std, flat_actions).reshape(idx.shape)
+        entropy = gaussian_entropy(log_std).reshape(idx.shape)
+        losses, g_log_prob, g_entropy, g_value = _head(log_prob, entropy, value, old_log_prob,
+                                                       adv, returns, coefs)  # fmt: skip
+        g_log_prob = g_log_prob.reshape(-1, 1)
+        z = (flat_actions - mean) * th.exp(-log_std)
+        g_mean = g_log_prob * z * th.exp(-log_std)
+        g_log_std = g_log_prob * (z * z - 1) + g_entropy.reshape(-1, 1)
 
-    def _clip_gradients(self, max_norm: th.Tensor) -> th.Tensor:
+        def scatter(g: th.Tensor) -> th.Tensor:  # the gathered rows' gradient, back to rows
+            total = th.zeros(self.size * width, *g.shape[1:], dtype=g.dtype)
+            return total.index_add_(0, flat, g)
+
+        g_mean_rows = scatter(g_mean).reshape(out.mean.shape)
+        g_log_std_rows = scatter(g_log_std).reshape(out.mean.shape)
+        g_log_std_rows = self._clamp_grad(g_log_std_rows, out.log_std_raw)
+        g_value_rows = scatter(g_value.reshape(-1)).reshape(out.value.shape)
+        return losses, self._backward(out, g_mean_rows, g_log_std_rows, g_value_rows)
+
+    def _clamp_grad(self, g: th.Tensor, raw: th.Tensor) -> th.Tensor:
+        """The gradient ``g`` of the clamped log σ as the gradient of ``raw`` (before it)."""
+        low, high = self._bounds
+        return th.where((raw >= low) & (raw <= high), g, 0.0)
+
+    def _clip_gradients(self, grads: list[th.Tensor], max_norm: th.Tensor) -> th.Tensor:
         """Scale each seed's gradient to a global norm of at most ``max_norm`` (S,), as
         ``clip_grad_norm_`` does per model; returns the norms before clipping (S,)."""
-        grads = [self.params[n].grad for n in self._order]
-        norms = th.stack([g.reshape(self.size, -1).norm(dim=1) for g in grads if g is not None], 1)
+        norms = th.stack([g.reshape(self.size, -1).norm(dim=1) for g in grads], 1)
         total = th.linalg.vector_norm(norms, dim=1)
         coef = th.clamp(max_norm / (total + _CLIP_EPS), max=1.0)
         for g in grads:
-            if g is not None:
-                g.mul_(coef.reshape(-1, *([1] * (g.dim() - 1))))
+            g.mul_(coef.reshape(-1, *([1] * (g.dim() - 1))))
         return total
 
-    def _step(self) -> None:
+    def _step(self, grads: list[th.Tensor]) -> None:
         """Each seed's Adam step (its optimizer's settings, learning rate and state).
 
         When the seeds agree on the settings, the learning rate and the step count (the usual
@@ -279,26 +585,20 @@ class StackedUpdate:
         groups = [p.optimizer.param_groups[0] for p in self._policies]
         steps = [states[0]["step"] for states in self._states]
         settings = {tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}
+        names = self._order
         with th.no_grad():
             if len(settings) == 1 and len({float(t) for t in steps}) == 1:
-                names = self._order
                 mine = [states["step"] for states in self._states[0]]
-                _adam(groups[0], [self.params[n] for n in names],
-                      [self._grad(n) for n in names], [self.moments[n][0] for n in names],
-                      [self.moments[n][1] for n in names], mine)  # fmt: skip
+                _adam(groups[0], [self.params[n] for n in names], grads,
+                      [self.moments[n][0] for n in names], [self.moments[n][1] for n in names],
+                      mine)  # fmt: skip
                 for states in self._states[1:]:
                     th._foreach_copy_([st["step"] for st in states], mine)
             else:
                 for s, (group, states) in enumerate(zip(groups, self._states, strict=True)):
-                    _adam(group, self._seed_params[s], [self._grad(n)[s] for n in self._order],
+                    _adam(group, self._seed_params[s], [g[s] for g in grads],
                           [st["exp_avg"] for st in states], [st["exp_avg_sq"] for st in states],
                           [st["step"] for st in states])  # fmt: skip
-        for name in self._order:
-            self.params[name].grad = None
-
-    def _grad(self, name: str) -> th.Tensor:
-        grad = self.params[name].grad
-        return th.zeros_like(self.params[name]) if grad is None else grad
 
     def train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         """One PPO update of every model on its ``rollout_buffer`` (``PPO.train``'s rule).
@@ -318,10 +618,14 @@ class StackedUpdate:
             raise RuntimeError("the stacked update was released")
         fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
         th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
+        self._products.reuse = True  # one minibatch's products at a time
         try:
-            return self._train(permutations)
+            with th.no_grad():
+                return self._train(permutations)
         finally:
             th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
+            self._products.reuse = False
+            self._rollout = None
 
     def _train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         models = self.models
@@ -341,50 +645,47 @@ class StackedUpdate:
             m.policy.set_training_mode(True)
             m._update_learning_rate(m.policy.optimizer)
             clip_range.append(float(m.clip_range(m._current_progress_remaining)))  # type: ignore[operator]
-        clip = th.tensor(clip_range, dtype=th.float32).unsqueeze(1)
-        ent_coef = th.tensor([float(m.ent_coef) for m in models], dtype=th.float32)
-        vf_coef = th.tensor([float(m.vf_coef) for m in models], dtype=th.float32)
+        coefs = _Coefficients(
+            clip=th.tensor(clip_range, dtype=th.float32).unsqueeze(1),
+            ent_coef=th.tensor([float(m.ent_coef) for m in models], dtype=th.float32),
+            vf_coef=th.tensor([float(m.vf_coef) for m in models], dtype=th.float32),
+        )
         max_norm = th.tensor([float(m.max_grad_norm) for m in models], dtype=th.float32)
         seeds = th.arange(self.size).unsqueeze(1)
         batch = first.batch_size
-        logs: dict[str, list[th.Tensor]] = {k: [] for k in ("pg", "vf", "ent", "clip")}
+        logs: list[_Losses] = []
         kl: list[th.Tensor] = []
-        loss = norm = th.zeros(self.size)
+        norm = th.zeros(self.size)
         for epoch in range(first.n_epochs):
             order = th.as_tensor(np.stack([np.asarray(p[epoch]) for p in permutations]))
             kl = []
             for start in range(0, n, batch):
                 idx = order[:, start : start + batch]
-                values, log_prob, entropy = self.evaluate(obs[seeds, idx], actions[seeds, idx])
                 adv = advantages[seeds, idx]
                 if first.normalize_advantage and adv.shape[1] > 1:
                     adv = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True)
                                                                + _ADVANTAGE_EPS)  # fmt: skip
-                log_ratio = log_prob - old_log_prob[seeds, idx]
-                ratio = th.exp(log_ratio)
-                surrogate = th.min(adv * ratio, adv * th.clamp(ratio, 1 - clip, 1 + clip))
-                policy_loss = -surrogate.mean(1)
-                value_loss = ((returns[seeds, idx] - values) ** 2).mean(1)
-                entropy_loss = -entropy.mean(1)
-                loss = policy_loss + ent_coef * entropy_loss + vf_coef * value_loss
-                with th.no_grad():
-                    logs["pg"].append(policy_loss.detach())
-                    logs["vf"].append(value_loss.detach())
-                    logs["ent"].append(entropy_loss.detach())
-                    logs["clip"].append(((ratio - 1).abs() > clip).float().mean(1))
-                    kl.append(((th.exp(log_ratio) - 1) - log_ratio).mean(1))
-                loss.sum().backward()
-                norm = self._clip_gradients(max_norm)
-                self._step()
+                losses, grads = self._minibatch(
+                    obs, idx, epoch == start == 0, actions[seeds, idx],
+                    old_log_prob[seeds, idx], adv, returns[seeds, idx], coefs,
+                )  # fmt: skip
+                logs.append(losses)
+                kl.append(losses.approx_kl)
+                norm = self._clip_gradients(grads, max_norm)
+                self._step(grads)
             for m in models:
                 m._n_updates += 1
-        means = {k: th.stack(v).double().mean(0).tolist() for k, v in logs.items()}
+
+        def mean_of(key: str) -> list[float]:
+            return th.stack([getattr(x, key) for x in logs]).double().mean(0).tolist()
+
+        means = {k: mean_of(k) for k in ("policy", "value", "entropy", "clip_fraction")}
         kl_mean = th.stack(kl).double().mean(0).tolist()
-        last_loss, last_norm = loss.detach().tolist(), norm.tolist()
+        last_loss, last_norm = logs[-1].total.tolist(), norm.tolist()
         out = []
         for s, (m, buf) in enumerate(zip(models, buffers, strict=True)):
-            stats = UpdateStats(means["pg"][s], means["vf"][s], means["ent"][s],
-                                means["clip"][s], kl_mean[s], last_loss[s],
+            stats = UpdateStats(means["policy"][s], means["value"][s], means["entropy"][s],
+                                means["clip_fraction"][s], kl_mean[s], last_loss[s],
                                 last_norm[s])  # fmt: skip
             _log(m, stats, buf, clip_range[s])
             out.append(stats)
@@ -400,6 +701,11 @@ class StackedUpdate:
                 for key in ("exp_avg", "exp_avg_sq"):
                     state[key] = state[key].clone()
         self._released = True
+
+
+def _relu_backward(grad: th.Tensor, out: th.Tensor) -> th.Tensor:
+    """ReLU's backward from its output (as autograd's)."""
+    return cast(th.Tensor, th.ops.aten.threshold_backward(grad, out, 0))
 
 
 def cast_policy(model: PPO) -> StateDependentStdPolicy:
