@@ -194,9 +194,20 @@ def _outputs(learner: _Learner, on_grid: _Outputs | None, grid: NDArray, tau: ND
     return _Outputs(mean, log_std, value.numpy(), obs)
 
 
-def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> None:
+def _collect(
+    learners: list[_Learner],
+    env: BatchedCorrectionEnv,
+    n: int,
+    stacks: Sequence[tuple[StackedUpdate, list[int]]] = (),
+) -> None:
     """One rollout of ``n`` interactions for every copy, into the buffers of the learners that
-    are still training (``env`` holds one copy per learner, in order)."""
+    are still training (``env`` holds one copy per learner, in order).
+
+    Under continuous sampling, the learners of each stacked update in ``stacks`` (the stack and
+    the learners' indices, in its order) are evaluated by that stack
+    (:meth:`~trajbench.planners.ppo.stacked.StackedUpdate.rollout_outputs`): one pass for all
+    of them, which the update's first minibatch then reuses.
+    """
     start = time.perf_counter()
     on_grid: list[_Outputs | None] = []
     for learner in learners:
@@ -208,9 +219,20 @@ def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> Non
     noise = [lr.noise.standard_normal((n, ACTION_DIM), dtype=np.float32) for lr in learners]
     at: list[_Outputs] = []
 
+    fused = [(stack, members) for stack, members in stacks
+             if all(on_grid[c] is None for c in members)]  # fmt: skip
+
     def act(grid: NDArray, tau: NDArray) -> NDArray:
-        at[:] = [_outputs(lr, o, g, t)
-                 for lr, o, g, t in zip(learners, on_grid, grid, tau, strict=True)]  # fmt: skip
+        outs: list[_Outputs | None] = [None] * len(learners)
+        for stack, members in fused:
+            obs = np.stack([learners[c].problem.reference.observations(
+                tau[c], learners[c].problem.include_velocity) for c in members])  # fmt: skip
+            mean, log_std, value = stack.rollout_outputs(th.from_numpy(obs))
+            for k, c in enumerate(members):
+                outs[c] = _Outputs(mean[k], log_std[k], value[k].numpy(), obs[k])
+        at[:] = [_outputs(lr, o, g, t) if out is None else out
+                 for lr, o, g, t, out in zip(learners, on_grid, grid, tau, outs,
+                                             strict=True)]  # fmt: skip
         return np.stack(
             [o.mean.numpy() + th.exp(o.log_std).numpy() * e for o, e in zip(at, noise, strict=True)]
         )
@@ -219,13 +241,26 @@ def _collect(learners: list[_Learner], env: BatchedCorrectionEnv, n: int) -> Non
     value_at = np.stack([o.value for o in at])  # (copies, n)
     rewards = rollout.rewards.astype(np.float32)
     last_values = np.empty(len(learners), dtype=np.float32)
+    bootstraps = [rollout.truncated[c] & ~rollout.terminated[c]  # SB3's time-limit rule
+                  for c in range(len(learners))]  # fmt: skip
+    taus = [np.append(rollout.next_tau[c][b], rollout.next_state_tau[c])
+            for c, b in enumerate(bootstraps)]  # fmt: skip
+    following: dict[int, NDArray] = {}
+    for stack, members in fused:  # the values after the rollout: one pass a stack
+        obs = [learners[c].problem.reference.observations(
+            taus[c], learners[c].problem.include_velocity) for c in members]  # fmt: skip
+        rows = max(o.shape[0] for o in obs)
+        padded = np.stack([np.concatenate([o, np.repeat(o[-1:], rows - o.shape[0], 0)])
+                           for o in obs])  # fmt: skip
+        values = stack.outputs(th.from_numpy(padded))[2].numpy()
+        following |= {c: values[k, : obs[k].shape[0]] for k, c in enumerate(members)}
     for c, learner in enumerate(learners):
-        bootstrap = rollout.truncated[c] & ~rollout.terminated[c]  # SB3's time-limit rule
-        grid = np.append(rollout.next_grid_index[c][bootstrap], rollout.next_index[c])
-        tau = np.append(rollout.next_tau[c][bootstrap], rollout.next_state_tau[c])
-        following = _outputs(learner, on_grid[c], grid, tau).value
-        rewards[c, bootstrap] += learner.model.gamma * following[:-1]
-        last_values[c] = following[-1]
+        bootstrap = bootstraps[c]
+        if c not in following:
+            grid = np.append(rollout.next_grid_index[c][bootstrap], rollout.next_index[c])
+            following[c] = _outputs(learner, on_grid[c], grid, taus[c]).value
+        rewards[c, bootstrap] += learner.model.gamma * following[c][:-1]
+        last_values[c] = following[c][-1]
     advantage = advantages(
         rewards.T,
         value_at.T,
@@ -311,16 +346,13 @@ class _Updates:
     def __init__(self) -> None:
         self.stacks: dict[tuple[int, ...], StackedUpdate] = {}
 
-    def run(self, learners: list[_Learner], total_timesteps: int) -> None:
-        """One update of every learner that is not done."""
+    def prepare(self, learners: list[_Learner]) -> list[tuple[StackedUpdate, list[int]]]:
+        """The stacks of the learners that are not done (built or rebuilt as needed), each
+        with its learners' indices; the learners that are in none train by ``PPO.train``."""
         groups: dict[object, list[int]] = {}
         for c, learner in enumerate(learners):
-            if learner.done:
-                continue
             key = stack_key(learner.model) if learner.config.ppo.stacked_update else None
-            if key is None:
-                _update(learner, total_timesteps)
-            else:
+            if not learner.done and key is not None:
                 groups.setdefault(key, []).append(c)
         wanted = {tuple(members) for members in groups.values()}
         for members in [m for m in self.stacks if m not in wanted]:
@@ -328,7 +360,17 @@ class _Updates:
         for members in wanted:
             if members not in self.stacks:
                 self.stacks[members] = StackedUpdate([learners[c].model for c in members])
-            _update_stacked([learners[c] for c in members], self.stacks[members], total_timesteps)
+        return [(self.stacks[m], list(m)) for m in sorted(wanted)]
+
+    def run(self, learners: list[_Learner], total_timesteps: int) -> None:
+        """One update of every learner that is not done."""
+        stacks = self.prepare(learners)
+        stacked = {c for _, members in stacks for c in members}
+        for c, learner in enumerate(learners):
+            if not learner.done and c not in stacked:
+                _update(learner, total_timesteps)
+        for stack, members in stacks:
+            _update_stacked([learners[c] for c in members], stack, total_timesteps)
 
     def release(self) -> None:
         """Every model back on its own parameters."""
@@ -359,7 +401,7 @@ def _train_lockstep(
     updates = _Updates()
     try:
         while not all(lr.done for lr in learners):
-            _collect(learners, env, p.n_steps)
+            _collect(learners, env, p.n_steps, updates.prepare(learners))
             updates.run(learners, total)  # every full rollout, the one that ends the budget too
             for learner in learners:
                 if not learner.done and len(learner.curve) >= p.episodes:

@@ -254,15 +254,14 @@ class _Products:
                                 for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
         return th.bmm(g, weight)
 
-    def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
-        """∂L/∂W = gᵀ·x in W's layout (S, out, in), from g (S, n, out) and x (S, n, in)."""
+    def weight_grad(self, g: th.Tensor, x: th.Tensor) -> list[th.Tensor]:
+        """Per seed, ∂L/∂W = gᵀ·x in W's layout (out, in), from g (S, n, out), x (S, n, in)."""
         out, width = g.shape[2], x.shape[2]
         if self._large(out, width):
-            return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
-                                for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
+            return [_onednn_linear(g[s].t(), x[s].t(), None, "none") for s in range(g.shape[0])]
         if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
-            return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
-        return th.bmm(g.transpose(1, 2), x)
+            return list(th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous().unbind(0))
+        return list(th.bmm(g.transpose(1, 2), x).unbind(0))
 
 
 def _onednn_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None, attr: str) -> th.Tensor:
@@ -375,7 +374,8 @@ class StackedUpdate:
         self._bounds = first.log_std_bounds
         self._share = first.share_states
         self._released = False
-        self._rollout: tuple[_Pass, tuple[int, ...]] | None = None
+        self._rollout: tuple[_Pass, tuple[tuple[int, int], ...]] | None = None
+        self.reused_passes = 0  # first minibatches that took the rollout's own pass
 
     def _weights(self, name: str) -> tuple[th.Tensor, th.Tensor]:
         return self.params[f"{name}.weight"].detach(), self.params[f"{name}.bias"].detach()
@@ -430,14 +430,17 @@ class StackedUpdate:
         self._rollout = (out, self._versions())
         return out.mean, out.log_std, out.value
 
-    def _versions(self) -> tuple[int, ...]:
-        """The parameters' version counters (every in-place write moves them)."""
-        return tuple(p._version for p in self.params.values())
+    def _versions(self) -> tuple[tuple[int, int], ...]:
+        """The version counters (every in-place write moves them) and storage of the stacked
+        parameters and of every model's own parameter objects (Adam writes through these)."""
+        tensors = [*self.params.values(), *(p for seed in self._seed_params for p in seed)]
+        return tuple((p._version, p.data_ptr()) for p in tensors)
 
     def _backward(
         self, out: _Pass, g_mean: th.Tensor, g_log_std: th.Tensor, g_value: th.Tensor
-    ) -> list[th.Tensor]:
-        """The gradient of every parameter (in ``self._order``) from those of the outputs.
+    ) -> list[list[th.Tensor]]:
+        """Per seed, the gradient of every parameter (``self._order``) from those of the
+        outputs.
 
         Args:
             out: the forward pass.
@@ -445,7 +448,7 @@ class StackedUpdate:
             g_log_std: ∂L/∂(log σ before the clamp), shape (S, n, action_dim).
             g_value: ∂L/∂V, shape (S, n).
         """
-        grads: dict[str, th.Tensor] = {"log_std": g_log_std.sum(1)}
+        grads: dict[str, Sequence[th.Tensor]] = {"log_std": g_log_std.sum(1).unbind(0)}
         latent = out.pi[-1]
         self._linear_grads("action_net", g_mean, latent, grads)
         self._linear_grads("log_std_head", g_log_std, latent, grads)
@@ -456,14 +459,14 @@ class StackedUpdate:
         self._linear_grads("value_net", g_v, out.vf[-1], grads)
         self._mlp_grads(self._vf, out.obs, out.vf, th.bmm(g_v, self._weights("value_net")[0]),
                         grads)  # fmt: skip
-        return [grads[name] for name in self._order]
+        return [[grads[name][s] for name in self._order] for s in range(self.size)]
 
     def _linear_grads(
-        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, th.Tensor]
+        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, Sequence[th.Tensor]]
     ) -> None:
         """∂L/∂W = gᵀ·x (in W's layout) and ∂L/∂b = Σ g of layer ``name``, g (S, n, out)."""
-        grads[f"{name}.weight"] = self._products.weight_grad(g, x, name)
-        grads[f"{name}.bias"] = g.sum(1)
+        grads[f"{name}.weight"] = self._products.weight_grad(g, x)
+        grads[f"{name}.bias"] = g.sum(1).unbind(0)
 
     def _mlp_grads(
         self,
@@ -471,7 +474,7 @@ class StackedUpdate:
         obs: th.Tensor,
         hidden: list[th.Tensor],
         g: th.Tensor,
-        grads: dict[str, th.Tensor],
+        grads: dict[str, Sequence[th.Tensor]],
     ) -> None:
         """Back through an MLP from ∂L/∂(its output) ``g``; no gradient of the states."""
         for k in reversed(range(len(names))):
@@ -487,6 +490,7 @@ class StackedUpdate:
         kept, self._rollout = self._rollout, None
         if (first and kept is not None and kept[1] == self._versions()
                 and kept[0].obs.shape == obs.shape and th.equal(kept[0].obs, obs)):  # fmt: skip
+            self.reused_passes += 1
             return kept[0].rows(idx)
         return self._forward(obs[th.arange(self.size).unsqueeze(1), idx])
 
@@ -567,38 +571,29 @@ class StackedUpdate:
         low, high = self._bounds
         return th.where((raw >= low) & (raw <= high), g, 0.0)
 
-    def _clip_gradients(self, grads: list[th.Tensor], max_norm: th.Tensor) -> th.Tensor:
-        """Scale each seed's gradient to a global norm of at most ``max_norm`` (S,), as
-        ``clip_grad_norm_`` does per model; returns the norms before clipping (S,)."""
-        norms = th.stack([g.reshape(self.size, -1).norm(dim=1) for g in grads], 1)
-        total = th.linalg.vector_norm(norms, dim=1)
+    def _clip_gradients(self, grads: list[list[th.Tensor]], max_norm: th.Tensor) -> th.Tensor:
+        """Scale each seed's gradient ``grads[s]`` to a global norm of at most ``max_norm[s]``,
+        as ``clip_grad_norm_`` does per model; returns the norms before clipping (S,)."""
+        norms = th._foreach_norm([g for seed in grads for g in seed])
+        total = th.linalg.vector_norm(th.stack(norms).reshape(self.size, -1), dim=1)
         coef = th.clamp(max_norm / (total + _CLIP_EPS), max=1.0)
-        for g in grads:
-            g.mul_(coef.reshape(-1, *([1] * (g.dim() - 1))))
+        for seed, c in zip(grads, coef, strict=True):
+            th._foreach_mul_(seed, c)
         return total
 
-    def _step(self, grads: list[th.Tensor]) -> None:
+    def _step(self, grads: list[list[th.Tensor]]) -> None:
         """Each seed's Adam step (its optimizer's settings, learning rate and state).
 
-        When the seeds agree on the settings, the learning rate and the step count (the usual
-        case), one call of torch's Adam runs on the stacked tensors; else one call per seed."""
+        When the seeds agree on the settings and the learning rate (the usual case), one call
+        of torch's Adam runs on every seed's parameters; else one call per seed."""
         groups = [p.optimizer.param_groups[0] for p in self._policies]
-        steps = [states[0]["step"] for states in self._states]
         settings = {tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}
-        names = self._order
-        with th.no_grad():
-            if len(settings) == 1 and len({float(t) for t in steps}) == 1:
-                mine = [states["step"] for states in self._states[0]]
-                _adam(groups[0], [self.params[n] for n in names], grads,
-                      [self.moments[n][0] for n in names], [self.moments[n][1] for n in names],
-                      mine)  # fmt: skip
-                for states in self._states[1:]:
-                    th._foreach_copy_([st["step"] for st in states], mine)
-            else:
-                for s, (group, states) in enumerate(zip(groups, self._states, strict=True)):
-                    _adam(group, self._seed_params[s], [g[s] for g in grads],
-                          [st["exp_avg"] for st in states], [st["exp_avg_sq"] for st in states],
-                          [st["step"] for st in states])  # fmt: skip
+        calls = [range(self.size)] if len(settings) == 1 else [[s] for s in range(self.size)]
+        for seeds in calls:
+            states = [st for s in seeds for st in self._states[s]]
+            _adam(groups[seeds[0]], [p for s in seeds for p in self._seed_params[s]],
+                  [g for s in seeds for g in grads[s]], [st["exp_avg"] for st in states],
+                  [st["exp_avg_sq"] for st in states], [st["step"] for st in states])  # fmt: skip
 
     def train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         """One PPO update of every model on its ``rollout_buffer`` (``PPO.train``'s rule).

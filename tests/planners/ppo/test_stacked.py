@@ -47,10 +47,17 @@ LOGGED = ("train/entropy_loss", "train/policy_gradient_loss", "train/value_loss"
           "train/std", "train/n_updates", "train/clip_range", "train/learning_rate")  # fmt: skip
 
 
-def _group(limits, sampling: str) -> tuple[list[_Learner], BatchedCorrectionEnv]:
+BINDING_LOG_STD = (-1.1, -0.9)
+"""log σ bounds that the clamp meets in some rows once training moves log σ (from -1)."""
+
+
+def _group(
+    limits, sampling: str, log_std_bounds=(-5.0, 1.0)
+) -> tuple[list[_Learner], BatchedCorrectionEnv]:
     config = make_config("test", sampling=sampling)
     # two minibatches per epoch, two epochs; a learning rate at which the ratio clip binds
-    ppo = replace(config.ppo, n_steps=32, batch_size=16, n_epochs=2, learning_rate=3e-3)
+    ppo = replace(config.ppo, n_steps=32, batch_size=16, n_epochs=2, learning_rate=3e-3,
+                  log_std_bounds=log_std_bounds)  # fmt: skip
     config = replace(config, ppo=ppo)
     problem = TrajectoryCorrectionEnv(synthetic_keypoints(), limits, config)
     learners = [_Learner.build(problem, config, s) for s in SEEDS]
@@ -65,18 +72,27 @@ def _per_seed_settings(learners: list[_Learner], episodes_before=EPISODES) -> No
         learner.episodes_before = episodes
 
 
-@pytest.mark.parametrize("episodes", [EPISODES, (0, 0, 0)], ids=["own-lr", "one-lr"])
+@pytest.mark.parametrize(
+    ("episodes", "onednn", "bounds"),
+    [(EPISODES, None, (-5.0, 1.0)), ((0, 0, 0), None, (-5.0, 1.0)),
+     ((0, 0, 0), False, (-5.0, 1.0)), ((0, 0, 0), None, BINDING_LOG_STD)],
+    ids=["own-lr", "one-lr", "bmm-only", "log-std-clamped"],
+)  # fmt: skip
 @pytest.mark.parametrize("sampling", ["continuous", "random"], ids=["t~U(0,1)", "grid-t"])
-def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling, episodes) -> None:
+def test_stacked_step_is_stable_baselines3s_update(
+    profile_limits, sampling, episodes, onednn, bounds
+) -> None:
+    """Three updates in a row; under continuous t the stack evaluates the rollouts and the
+    first minibatch of each update takes that pass."""
     with deterministic_torch():
-        plain, plain_env = _group(profile_limits, sampling)
-        stacked, stacked_env = _group(profile_limits, sampling)
-        stack = StackedUpdate([learner.model for learner in stacked])
+        plain, plain_env = _group(profile_limits, sampling, bounds)
+        stacked, stacked_env = _group(profile_limits, sampling, bounds)
+        stack = StackedUpdate([learner.model for learner in stacked], onednn=onednn)
         total = 10 * plain[0].model.n_steps
         clipped = 0.0
         for update in range(3):
             _collect(plain, plain_env, plain[0].model.n_steps)
-            _collect(stacked, stacked_env, stacked[0].model.n_steps)
+            _collect(stacked, stacked_env, stacked[0].model.n_steps, [(stack, [0, 1, 2])])
             for a, b in zip(plain, stacked, strict=True):  # the same rollout for both
                 for name in BUFFER_FIELDS:
                     getattr(b.model.rollout_buffer, name)[:] = getattr(a.model.rollout_buffer, name)
@@ -107,7 +123,16 @@ def test_stacked_step_is_stable_baselines3s_update(profile_limits, sampling, epi
                 lr_a = a.model.policy.optimizer.param_groups[0]["lr"]
                 assert b.model.policy.optimizer.param_groups[0]["lr"] == lr_a
                 assert a.shuffle.get_state()[2] == b.shuffle.get_state()[2], "same shuffles"
+        if bounds == BINDING_LOG_STD:
+            raw = stack._forward(
+                th.as_tensor(
+                    np.stack([lr.model.rollout_buffer.observations[:, 0] for lr in stacked])
+                )
+            ).log_std_raw
+            assert ((raw < bounds[0]) | (raw > bounds[1])).any(), "the log σ clamp binds"
+            assert ((raw >= bounds[0]) & (raw <= bounds[1])).any(), "and passes some rows"
         stack.release()
+    assert stack.reused_passes == (3 if sampling == "continuous" else 0)
     assert clipped > 0, "the ratio clip binds in some minibatch"
     lrs = {a.model.policy.optimizer.param_groups[0]["lr"] for a in plain}
     assert len(lrs) == len(set(episodes)), "each seed its own learning rate, or one for all"
@@ -173,3 +198,49 @@ def test_the_stacked_and_the_plain_update_plan_alike(profile_limits) -> None:
     a = train(synthetic_keypoints(), profile_limits, config=plain, seed=1).trajectory(0.01)
     b = train(synthetic_keypoints(), profile_limits, config=config, seed=1).trajectory(0.01)
     assert_allclose(b.q, a.q, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("change", ["parameters", "states"])
+def test_the_rollouts_pass_serves_only_the_same_states_and_parameters(
+    profile_limits, change
+) -> None:
+    """A write to a parameter after the rollout, or other states in the buffers, and the first
+    minibatch runs the networks again: the step equals the one without a kept pass."""
+    with deterministic_torch():
+        kept, env = _group(profile_limits, "continuous")
+        fresh, fresh_env = _group(profile_limits, "continuous")
+        stacks = [StackedUpdate([lr.model for lr in group]) for group in (kept, fresh)]
+        _collect(kept, env, 32, [(stacks[0], [0, 1, 2])])
+        _collect(fresh, fresh_env, 32)
+        for a, b in zip(fresh, kept, strict=True):
+            for name in BUFFER_FIELDS:
+                getattr(b.model.rollout_buffer, name)[:] = getattr(a.model.rollout_buffer, name)
+        for group in (kept, fresh):
+            if change == "parameters":
+                with th.no_grad():
+                    group[1].model.policy.log_std.add_(0.25)
+            else:
+                group[0].model.rollout_buffer.observations[0, 0, 0] += 0.125
+        for group, stack in zip((kept, fresh), stacks, strict=True):
+            _update_stacked(group, stack, 320)
+            stack.release()
+    assert stacks[0].reused_passes == stacks[1].reused_passes == 0
+    for a, b in zip(kept, fresh, strict=True):
+        for (name, pa), pb in zip(a.model.policy.named_parameters(), b.model.policy.parameters(),
+                                  strict=True):  # fmt: skip
+            assert th.equal(pa, pb), name
+
+
+def test_without_onednn_the_products_are_batched(monkeypatch) -> None:
+    """A oneDNN that fails (a missing or broken build) leaves the batched products."""
+    from trajbench.planners.ppo import stacked
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no oneDNN here")
+
+    stacked.onednn_available.cache_clear()
+    monkeypatch.setattr(th.ops.mkldnn, "_linear_pointwise", broken)
+    try:
+        assert not stacked.onednn_available()
+    finally:
+        stacked.onednn_available.cache_clear()
