@@ -16,9 +16,11 @@
 1's networks, forward, backward and Adam, in plain torch on one thread, times its gradient
 steps, for minibatches of 62 distinct states (t drawn from the grid) and 128 (t ~ U(0, 1)).
 
-``stacked`` trains one trial of the ``paper`` profile with the stacked update and with today's
-per-seed ``PPO.train``, and times the floor at the same sizes, interleaved in one process, and
-prints the ratios of each round (targets: stacked at most 1.2x the floor, 0.5x today's loop).
+``stacked`` trains one trial of the ``paper`` profile with the stacked update (and the same
+with its large products in MKL's ``bmm``) and with today's per-seed ``PPO.train``, and times
+the floor at the same sizes, interleaved in one process, and prints the ratios of each round
+(targets: stacked at most 1.2x the floor, 0.5x today's loop), in wall and CPU time;
+``--compile`` adds torch.compile's cold and warm compile times of the step's loss head.
 
 ``full-run`` prints the wall time of ``trajbench run --planners ppo --profile paper`` over every
 trial of the dataset with 2 workers, and the peak memory of its processes.
@@ -45,7 +47,7 @@ Usage::
     taskset -c 1 python benchmarks/ppo.py targets --trials 5 --epochs 2,3,10 --reference-seed 1
     python benchmarks/ppo.py full-run
     taskset -c 1 python benchmarks/ppo.py floor
-    taskset -c 1 python benchmarks/ppo.py stacked --rounds 2
+    taskset -c 1 python benchmarks/ppo.py stacked --rounds 2 --compile
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
     taskset -c 1 python benchmarks/ppo.py variants --profile quick --trials 6
@@ -776,23 +778,47 @@ def _floor_seconds(config: PPOConfig, rows: int, seed: int) -> float:
         th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
 
 
+STACKED_LOOPS = ("stacked", "stacked-bmm", "today", "floor")
+"""What ``stacked`` times each round: the stacked step, the same without oneDNN's products,
+today's per-seed ``PPO.train``, and the plain-torch floor."""
+
+
+def _train_timed(name: str, keypoints: Keypoints, limits: Limits, config: PPOConfig,
+                 seed: int) -> Any:  # fmt: skip
+    """Train one trial as loop ``name`` of :data:`STACKED_LOOPS` (not the floor)."""
+    from trajbench.planners.ppo import stacked
+
+    if name == "today":
+        return train(keypoints, limits, config=replace(config, ppo=replace(
+            config.ppo, stacked_update=False)), seed=seed)  # fmt: skip
+    if name == "stacked-bmm":
+        available = stacked.onednn_available
+        stacked.onednn_available = lambda: False  # type: ignore[assignment]
+        try:
+            return train(keypoints, limits, config=config, seed=seed)
+        finally:
+            stacked.onednn_available = available  # type: ignore[assignment]
+    return train(keypoints, limits, config=config, seed=seed)
+
+
 def stacked_speed(args: argparse.Namespace) -> None:
     """The stacked update against today's batched loop and the arithmetic floor (``stacked``).
 
     In this one process, interleaved round by round: one trial of the ``paper`` profile (all
-    seeds) trained by the batched loop with the stacked step, by the batched loop with
-    stable-baselines3's ``PPO.train`` per seed (today's loop), and the floor
-    (:func:`_floor_seconds` at the profile's sizes: ``n_steps`` distinct states per minibatch,
-    as under Algorithm 1's t ~ U(0, 1)). Prints each time, the ratios within each round, the
-    load and the busiest other processes, and whether each loop gave the same plan in every
-    round and how far the two loops' plans are apart. Wall time and this process's CPU time
-    are both printed: on a loaded machine the CPU time (one torch thread) is the steadier.
+    seeds) trained by the batched loop with the stacked step (as shipped, and with its large
+    products batched in MKL instead of oneDNN), by the batched loop with stable-baselines3's
+    ``PPO.train`` per seed (today's loop), and the floor (:func:`_floor_seconds` at the
+    profile's sizes: ``n_steps`` distinct states per minibatch, as under Algorithm 1's
+    t ~ U(0, 1)). Prints each time (wall and this process's CPU time: on a loaded machine the
+    CPU time, one torch thread, is the steadier), the ratios within each round against the
+    targets, the load and the busiest other processes, and whether each loop gave the same
+    plan in every round and how far the loops' plans are apart. ``--compile`` then measures
+    torch.compile of the step's loss head in fresh processes (:func:`compile_figures`).
     """
     limits = load_profile().limits
     series = load_dataset(args.dataset)[args.trial_index]
     keypoints = prepare_trial(series, limits).keypoints
     config = make_config(args.profile)
-    today = replace(config, ppo=replace(config.ppo, stacked_update=False))
     seed = int(task_rng(args.seed, keypoints.source, PLANNER).integers(SEED_BOUND))
     p = config.ppo
     print(f"stacked: {keypoints.source}, profile {args.profile} ({p.seeds} seeds x {p.episodes} "
@@ -801,39 +827,109 @@ def stacked_speed(args: argparse.Namespace) -> None:
     print(f"at start: {load_note()}; other processes: {other_processes()}")
     with deterministic_torch():  # the one-off import, outside the timings
         pass
-    plans: dict[str, list[np.ndarray]] = {"stacked": [], "today": []}
+    plans: dict[str, list[np.ndarray]] = {n: [] for n in STACKED_LOOPS if n != "floor"}
     rows: list[dict[str, tuple[float, float]]] = []
     for r in range(args.rounds):
         row: dict[str, tuple[float, float]] = {}
-        for name, cfg in (("stacked", config), ("today", today), ("floor", None)):
+        for name in STACKED_LOOPS:
             start, cpu = time.perf_counter(), time.process_time()
-            if cfg is None:
+            if name == "floor":
                 with deterministic_torch():
                     _floor_seconds(config, p.n_steps, args.seed)
             else:
-                trained = train(keypoints, limits, config=cfg, seed=seed)
+                trained = _train_timed(name, keypoints, limits, config, seed)
             row[name] = (time.perf_counter() - start, time.process_time() - cpu)
-            if cfg is not None:
+            if name != "floor":
                 plans[name].append(trained.trajectory(args.dt).q)
-            print(f"  round {r + 1}: {name:<8} wall {row[name][0]:6.1f} s, CPU {row[name][1]:6.1f} "
-                  f"s  {load_note()}", flush=True)  # fmt: skip
+            print(f"  round {r + 1}: {name:<11} wall {row[name][0]:6.1f} s, CPU "
+                  f"{row[name][1]:6.1f} s  {load_note()}", flush=True)  # fmt: skip
         rows.append(row)
         for k, what in enumerate(("wall", "CPU")):
-            stacked, now, floor = (row[n][k] for n in ("stacked", "today", "floor"))
-            print(f"  round {r + 1}, {what} time: stacked / floor {stacked / floor:.2f} (target "
-                  f"<= 1.2), stacked / today {stacked / now:.2f} (target <= 0.5), today / "
-                  f"floor {now / floor:.2f}")  # fmt: skip
+            print(f"  round {r + 1}, {what:<4} time: {_ratios({n: row[n][k] for n in row})}")
         print(f"  other processes: {other_processes()}")
     same = {k: all(np.array_equal(v[0], q) for q in v) for k, v in plans.items()}
-    apart = float(np.abs(plans["stacked"][0] - plans["today"][0]).max())
-    print(f"same plan in every round: stacked {same['stacked']}, today {same['today']}; "
-          f"largest difference between the two loops' plans {apart:.2e} rad")  # fmt: skip
+    apart = {k: float(np.abs(plans[k][0] - plans["today"][0]).max())
+             for k in ("stacked", "stacked-bmm")}  # fmt: skip
+    print(f"same plan in every round: {same}; largest difference from today's plan: "
+          + ", ".join(f"{k} {v:.2e} rad" for k, v in apart.items()))  # fmt: skip
     for k, what in enumerate(("wall", "CPU")):
-        med = {n: float(np.median([row[n][k] for row in rows])) for n in ("stacked", "today",
-                                                                          "floor")}  # fmt: skip
-        print(f"median {what} time: stacked {med['stacked']:.1f} s, today {med['today']:.1f} s, "
-              f"floor {med['floor']:.1f} s")  # fmt: skip
+        med = {n: float(np.median([row[n][k] for row in rows])) for n in STACKED_LOOPS}
+        print(f"median {what} time: " + ", ".join(f"{n} {v:.1f} s" for n, v in med.items())
+              + f"; {_ratios(med)}")  # fmt: skip
     print(f"at end: {load_note()}")
+    if args.compile:
+        compile_figures(args, p.episodes * p.n_epochs * -(-p.n_steps // p.batch_size))
+
+
+def _ratios(times: dict[str, float]) -> str:
+    """The target ratios of one set of times (stacked against the floor and today's loop)."""
+    stacked, now, floor = times["stacked"], times["today"], times["floor"]
+    return (f"stacked / floor {stacked / floor:.2f} (target <= 1.2: "
+            f"{'met' if stacked <= 1.2 * floor else 'missed'}), stacked / today "
+            f"{stacked / now:.2f} (target <= 0.5: {'met' if stacked <= 0.5 * now else 'missed'}), "
+            f"stacked-bmm / floor {times['stacked-bmm'] / floor:.2f}, today / floor "
+            f"{now / floor:.2f}")  # fmt: skip
+
+
+def compile_figures(args: argparse.Namespace, steps: int) -> None:
+    """torch.compile of the stacked step's loss head (inductor, ``dynamic=False``): the compile
+    time in a fresh process with an empty cache (cold) and again in another fresh process on
+    that cache (warm: inductor's FX graph and AOTAutograd caches on disk), the time per call
+    eager and compiled, and what it would save over the trial's ``steps`` minibatch steps.
+    The cache is a temporary folder (``TORCHINDUCTOR_CACHE_DIR``), removed after."""
+    cache = tempfile.mkdtemp(prefix="trajbench-inductor-")
+    try:
+        env = os.environ | {"TORCHINDUCTOR_CACHE_DIR": cache, "OMP_NUM_THREADS": "1"}
+        cmd = [sys.executable, __file__, "_compile_head"]
+        for label in ("cold", "warm"):
+            done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+            if done.returncode != 0:
+                tail = (done.stderr.strip().splitlines() or ["?"])[-1]
+                print(f"torch.compile ({label}) failed: {tail}")
+                return
+            row = json.loads(done.stdout.strip().splitlines()[-1])
+            saved = (row["eager_us"] - row["compiled_us"]) * 1e-6 * steps
+            print(f"torch.compile of the loss head, {label} cache: compile wall "
+                  f"{row['compile_wall_s']:.1f} s (CPU {row['compile_cpu_s']:.1f} s here, "
+                  f"{row['compiler_cpu_s']:.1f} s in compiler processes); per call eager "
+                  f"{row['eager_us']:.0f} us, compiled {row['compiled_us']:.0f} us: saves "
+                  f"{saved:.2f} s over {steps} steps, net {saved - row['compile_wall_s']:+.1f} s "
+                  f"(wall) per trial; {load_note()}")  # fmt: skip
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def compile_head_worker(args: argparse.Namespace) -> None:
+    """Compile the stacked step's loss head in this fresh process; one JSON line of figures."""
+    import torch as th
+
+    from trajbench.planners.ppo import stacked
+
+    th.set_num_threads(1)
+    gen = th.Generator().manual_seed(args.seed)
+    tensors = [th.randn(3, 128, generator=gen) for _ in range(6)]
+    coefs = stacked._Coefficients(th.full((3, 1), 0.1), th.full((3,), 0.01), th.full((3,), 0.5))
+
+    def head(*a: Any) -> Any:
+        return stacked._head(*a, coefs)
+
+    def per_call(fn: Any, repeats: int = 2000) -> float:
+        for _ in range(50):
+            fn(*tensors)
+        cpu = time.process_time()
+        for _ in range(repeats):
+            fn(*tensors)
+        return (time.process_time() - cpu) / repeats * 1e6
+
+    eager = per_call(head)
+    start, cpu = time.perf_counter(), time.process_time()
+    compiled = th.compile(head, dynamic=False)
+    compiled(*tensors)
+    row = {"compile_wall_s": time.perf_counter() - start,
+           "compile_cpu_s": time.process_time() - cpu,
+           "compiler_cpu_s": resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime,
+           "eager_us": eager, "compiled_us": per_call(compiled)}  # fmt: skip
+    print(json.dumps(row))
 
 
 def main() -> None:
@@ -900,6 +996,8 @@ def main() -> None:
     st.add_argument("--profile", choices=["quick", "paper"], default="paper")
     st.add_argument("--trial-index", type=int, default=0, help="the trial (ADL001/DL1 first)")
     st.add_argument("--rounds", type=int, default=1)
+    st.add_argument("--compile", action="store_true", help="also time torch.compile of the step")
+    sub.add_parser("_compile_head", parents=[common], help=argparse.SUPPRESS)
 
     lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)
     lk.add_argument("--indices", required=True)
@@ -916,7 +1014,8 @@ def main() -> None:
     commands = {"quality": quality, "targets": targets, "full-run": full_run,
                 "variants": variants, "sampling": sampling_modes, "sensitivity": sensitivity,
                 "clip": clip_readings, "floor": arithmetic_floor, "stacked": stacked_speed,
-                "_train": train_worker, "_lockstep": lockstep_worker}  # fmt: skip
+                "_train": train_worker, "_lockstep": lockstep_worker,
+                "_compile_head": compile_head_worker}  # fmt: skip
     commands[args.command](args)
 
 

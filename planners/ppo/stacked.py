@@ -3,8 +3,11 @@
 The seeds of the batched loop have the same network (Table 1's two 2 × 256 MLPs), the same
 rollout length and the same minibatch size, so their updates can run together: every parameter
 of the S policies is held as one stacked tensor (S, ...), a layer of all seeds is one batched
-matrix product (``baddbmm``), the S losses are summed (each seed's gradient is that of its own
-loss: the seeds share no parameter) and one backward pass gives every seed's gradient. The
+matrix product (``baddbmm``; the hidden layers' products go to oneDNN, one call a seed, see
+:class:`_Products`), and the gradient is written out by hand rather than taped by autograd:
+the loss's derivative with respect to each seed's log π, entropy and value (:func:`_head`, as
+autograd takes it, ties and clamp edges included), then back through the heads and the MLPs
+(∂L/∂W = gᵀ·h, ∂L/∂b = Σ g, ∂L/∂h = g·W, the activation's derivative from its output). The
 update rule is stable-baselines3's ``PPO.train``, term by term, for each seed:
 
 - per epoch a permutation of the rollout from the seed's own NumPy state (``RolloutBuffer.get``
@@ -18,8 +21,11 @@ update rule is stable-baselines3's ``PPO.train``, term by term, for each seed:
 
 The SB3 policies stay the models: their parameters are views into the stacked tensors while the
 stack exists (so the rollouts see every update with no copies), their optimizers hold the Adam
-state, and :meth:`StackedUpdate.release` gives every policy its own storage back. The tests
-check the step against ``PPO.train`` on the same rollout and parameters.
+state, and :meth:`StackedUpdate.release` gives every policy its own storage back. A rollout
+evaluated by :meth:`StackedUpdate.rollout_outputs` serves the next update's first minibatch
+when its states and the parameters are unchanged (``PPO.train`` would run the networks again
+on the same states and parameters). The tests check the step against ``PPO.train`` on the same
+rollout and parameters.
 """
 
 from __future__ import annotations
@@ -504,8 +510,8 @@ class StackedUpdate:
         adv: th.Tensor,
         returns: th.Tensor,
         coefs: _Coefficients,
-    ) -> tuple[_Losses, list[th.Tensor]]:
-        """The losses of one minibatch and every seed's gradient (``self._order``).
+    ) -> tuple[_Losses, list[list[th.Tensor]]]:
+        """The losses of one minibatch and, per seed, its gradient (``self._order``).
 
         Args:
             obs: the rollout's states, shape (S, n_steps, obs_dim).
