@@ -222,3 +222,29 @@ def _trial_row(t: TrialInput) -> dict[str, Any]:
         "recorded_dt": float(np.median(np.diff(rec.t))),
         "recorded_q": np.array(rec.q),
     }
+
+
+def run_or_reuse(
+    config: ExperimentConfig,
+    out_dir: str | Path,
+    *,
+    executor: Executor | None = None,
+    progress: bool = True,
+    resume: bool = False,
+) -> tuple[int, bool]:
+    """One experiment of a series (a sweep's point, a suite's task): with ``resume``, the newest
+    complete experiment of this exact config in ``out_dir`` is reused and a stopped one continued.
+
+    Returns:
+        (experiment id, whether anything ran).
+    """
+    db = Path(out_dir) / RESULTS_FILE
+    eid, status = None, None
+    if resume and db.is_file():
+        with ResultsStore(db) as store:
+            eid, status = store.newest_with_config(config.to_dict()) or (None, None)
+    if status == "complete" and eid is not None:
+        return int(eid), False
+    outcome = run_experiment(config, out_dir, executor=executor, progress=progress,
+                             resume=status in ("running", "interrupted"))  # fmt: skip
+    return outcome.experiment_id, True

@@ -35,7 +35,7 @@ from trajbench.metrics.catalogue import RAD_TO_DEG
 from trajbench.report.data import BASELINE_PLANNER, OK_STATUS, load_report_data
 from trajbench.report.runset import RunSet, build_run_set
 from trajbench.report.stats import bootstrap_interval
-from trajbench.runner import run_experiment
+from trajbench.runner import run_or_reuse
 from trajbench.store import RESULTS_FILE, ResultsStore
 
 SUITE_PREFIX = "suite:"
@@ -146,21 +146,13 @@ def run_suite(
     out: dict[str, int] = {}
     for task in config.tasks:
         exp = config.task_config(task)
-        eid, status = None, None
-        if resume and db.is_file():
-            with ResultsStore(db) as store:
-                eid, status = store.newest_with_config(exp.to_dict()) or (None, None)
-        if status != "complete":
-            outcome = run_experiment(exp, out_dir, executor=executor, progress=progress,
-                                     resume=status in ("running", "interrupted"))  # fmt: skip
-            eid = outcome.experiment_id
-            if validate:
-                from trajbench.validate.results import validate_results
+        eid, ran = run_or_reuse(exp, out_dir, executor=executor, progress=progress, resume=resume)
+        if ran and validate:
+            from trajbench.validate.results import validate_results
 
-                validate_results(db, source=validate, experiment_id=eid, progress=progress,
-                                 render=False)  # fmt: skip
-        assert eid is not None
-        out[task] = int(eid)
+            validate_results(db, source=validate, experiment_id=eid, progress=progress,
+                             render=False)  # fmt: skip
+        out[task] = eid
     return out
 
 

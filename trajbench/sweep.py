@@ -40,7 +40,7 @@ from trajbench.executors import Executor
 from trajbench.experiment import ExperimentConfig
 from trajbench.inputs import check_table, read_toml
 from trajbench.metrics.catalogue import spec
-from trajbench.runner import run_experiment
+from trajbench.runner import run_or_reuse
 from trajbench.store import RESULTS_FILE, ResultsStore
 
 SEARCHES = ("grid", "random")
@@ -285,15 +285,8 @@ def run_sweep(
     pts = points(config)
     for index, point in enumerate(tqdm(pts, desc="sweep", unit="point", disable=not progress)):
         exp = experiment_config(config, index, point)
-        eid, status = (None, None)
-        if resume and db.is_file():
-            with ResultsStore(db) as store:
-                eid, status = store.newest_with_config(exp.to_dict()) or (None, None)
-        if status != "complete":
-            outcome = run_experiment(exp, out_dir, executor=executor, progress=progress,
-                                     resume=status in ("running", "interrupted"))  # fmt: skip
-            eid = outcome.experiment_id
-        assert eid is not None  # reused or just run
+        eid, _ran = run_or_reuse(exp, out_dir, executor=executor, progress=progress,
+                                 resume=resume)  # fmt: skip
         with ResultsStore(db) as store:
             values, failed = objective_values(store, int(eid), config)
         mean = float(np.mean(values)) if values else float("nan")
