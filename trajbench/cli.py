@@ -21,6 +21,8 @@ from trajbench.cli_support import (
     exit_if_failed,
     experiment_option,
     handle_errors,
+    planner_opt_option,
+    profile_option,
     progress_option,
     split_list,
     units_option,
@@ -73,12 +75,9 @@ def main() -> None:
     default=None,
     help="Patient profile TOML (the affected limb's range of motion, speed scale).",
 )
-@click.option(
-    "--profile",
-    type=click.Choice(["quick", "paper"]),
-    default=None,
-    help="Training budget of learning planners (ppo) [default: quick]; the same setting as "
-    "--planner-opt ppo.profile=..., so give one of them.",
+@profile_option(
+    "Training budget of learning planners (ppo); the same setting as "
+    "--planner-opt ppo.profile=..., so give one of them"
 )
 @click.option(
     "--ablation",
@@ -114,13 +113,7 @@ def main() -> None:
 )
 @formats_option
 @units_option
-@click.option(
-    "--planner-opt",
-    "planner_opts",
-    multiple=True,
-    metavar="PLANNER.KEY=VALUE",
-    help="A planner's constructor argument (repeatable), e.g. toppra.hold_duration=true.",
-)
+@planner_opt_option("A planner's setting (repeatable), e.g. toppra.hold_duration=true.")
 @handle_errors
 def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_keypoints: int,
         seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str | None,
@@ -131,7 +124,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
     from trajbench.executors import make_executor
-    from trajbench.experiment import ExperimentConfig, resolve_planners, with_ablation
+    from trajbench.experiment import ExperimentConfig, with_ablation
     from trajbench.metrics.catalogue import check_units
     from trajbench.planner_options import parse_planner_options
     from trajbench.registry import PPO_ABLATIONS
@@ -163,7 +156,6 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         patient=patient,
         profile=profile,
     )
-    resolve_planners(config)  # every setting and size checked before the executor starts
     outcome = run_experiment(
         config,
         out_dir,
@@ -337,19 +329,8 @@ def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
     default=None,
     help="Keypoints K of every task [default: each task's own, docs/tasks.md].",
 )
-@click.option(
-    "--profile",
-    type=click.Choice(["quick", "paper"]),
-    default=None,
-    help="Training budget of learning planners (ppo) [default: quick].",
-)
-@click.option(
-    "--planner-opt",
-    "planner_opts",
-    multiple=True,
-    metavar="PLANNER.KEY=VALUE",
-    help="A planner's setting (repeatable), as for `trajbench run`.",
-)
+@profile_option("Training budget of learning planners (ppo)")
+@planner_opt_option("A planner's setting (repeatable), as for `trajbench run`.")
 @click.option(
     "--validate",
     "validate_with",
@@ -503,12 +484,7 @@ def validate(
 
 @main.command(name="train-ppo")
 @dataset_options
-@click.option(
-    "--profile",
-    type=click.Choice(["quick", "paper"]),
-    default=None,
-    help="Training budget (paper: Table 1, 3 seeds) [default: quick].",
-)
+@profile_option("Training budget (paper: Table 1, 3 seeds)")
 @click.option(
     "--ablation",
     default="full",
@@ -531,13 +507,8 @@ def validate(
     show_default=True,
     help="One folder a trial: models, trained.json, curve.csv.",
 )
-@click.option(
-    "--planner-opt",
-    "planner_opts",
-    multiple=True,
-    metavar="ppo.KEY=VALUE",
-    help="A setting of the ppo planner (repeatable), as for `trajbench run`.",
-)
+@planner_opt_option("A setting of the ppo planner (repeatable), as for `trajbench run`.",
+                    metavar="ppo.KEY=VALUE")  # fmt: skip
 @progress_option
 @handle_errors
 def train_ppo(dataset: str, subjects: str | None, side: str | None, n_keypoints: int,

@@ -204,6 +204,21 @@ experiment_option = click.option(
 )
 """The experiment of a results database a command reads."""
 
+
+def profile_option(help: str) -> Callable[[F], F]:
+    """``--profile quick|paper``: the training budget of learning planners, the same setting as
+    ``--planner-opt ppo.profile`` (None: not given, so that the two routes can be told apart)."""
+    return click.option("--profile", type=click.Choice(["quick", "paper"]), default=None,
+                        help=f"{help} [default: quick].")  # fmt: skip
+
+
+def planner_opt_option(help: str, metavar: str = "PLANNER.KEY=VALUE") -> Callable[[F], F]:
+    """``--planner-opt PLANNER.KEY=VALUE`` (repeatable), parsed by
+    :func:`trajbench.planner_options.parse_planner_options`."""
+    return click.option("--planner-opt", "planner_opts", multiple=True, metavar=metavar,
+                        help=help)  # fmt: skip
+
+
 units_option = click.option(
     "--units",
     default="deg",

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from trajbench import registry
 from trajbench.bounds import MAX_KEYPOINTS, MAX_PLAN_SAMPLES, MAX_SEEDS, largest
+from trajbench.data.fit import FIT_MODES
 from trajbench.errors import InputError
 from trajbench.planner_options import resolve
 from trajbench.robot import load_patient, load_profile, resolve_limits
@@ -141,7 +142,7 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
     return trials
 
 
-FITS = ("reject", "clamp", "record")
+FITS = (*FIT_MODES, "record")
 """What :class:`ExperimentConfig`'s ``fit`` may be."""
 
 

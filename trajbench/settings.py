@@ -176,12 +176,6 @@ def convert(value: Any, kind: Any, info: SettingInfo, where: str) -> Any:
                 raise _fail(f"{where}.{key}", f"is not a setting (valid: {names})", item, hint)
             out[str(key)] = convert(item, args[1], SettingInfo(), f"{where}.{key}")
         return out
-    if isinstance(kind, type) and issubclass(kind, Settings):
-        if isinstance(value, kind):
-            return value
-        if not isinstance(value, Mapping):
-            raise _fail(where, "must be a table", value)
-        return kind.from_dict(value, owner=where)
     raise TypeError(f"{where}: settings of type {kind!r} are not supported")
 
 
@@ -254,8 +248,6 @@ class Settings:
         """JSON-ready values (tuples as lists), the inverse of :meth:`from_dict`."""
 
         def plain(v: Any) -> Any:
-            if isinstance(v, Settings):
-                return v.to_dict()
             if isinstance(v, tuple):
                 return [plain(i) for i in v]
             if isinstance(v, Mapping):

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from trajbench import registry
 from trajbench.errors import InputError
 from trajbench.metrics.catalogue import MetricRow, spec
 from trajbench.tasks import RunRecord
@@ -151,8 +152,6 @@ def stored_settings(planner_id: str, params: Mapping[str, Any]) -> PlannerSettin
         The planner's settings object, or None when the planner is not registered in this
         installation or the row cannot be read as its settings (written by another version).
     """
-    from trajbench import registry
-
     try:
         spec = registry.spec(planner_id)
         return spec.settings_type().from_dict(dict(params), owner=spec.name)

@@ -132,8 +132,8 @@ def summarize(
 
 def text_table(summary: Summary) -> str:
     """A fixed-width table, one line a planner, then the runs not OK and the notes."""
-    lines = [f"tasks: {summary.tasks}", summary.table.to_text()] if summary.tasks else [
-        summary.table.to_text()]  # fmt: skip
+    lines = [f"tasks: {summary.tasks}"] if summary.tasks else []
+    lines.append(summary.table.to_text())
     if summary.failures:
         lines += ["", "not ok:", *(f"  {f}" for f in summary.failures)]
     if summary.absent_ratios:
@@ -148,7 +148,7 @@ def markdown_summary(summary: Summary, db_path: Path) -> str:
     """A markdown summary for CI logs."""
     out = [f"# trajbench experiment {summary.experiment_id}", "", f"Results: `{db_path}`", ""]
     if summary.tasks:
-        out[-1:] = ["", f"Tasks: {summary.tasks}", ""]
+        out += [f"Tasks: {summary.tasks}", ""]
     out += summary.table.to_markdown().splitlines()[2:]
     if summary.failures:
         out += ["", "Runs not OK: " + "; ".join(summary.failures)]

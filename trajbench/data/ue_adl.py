@@ -207,5 +207,5 @@ def load_ue_adl(
         if side is not None and file_side != side:
             continue
         series.append(load_ue_adl_file(file, profile=profile))
-    order = {t.letter: i for i, t in enumerate(TASKS.values())}
-    return sorted(series, key=lambda s: (s.subject, order[s.trial[0]]))
+    order = list(TASKS)
+    return sorted(series, key=lambda s: (s.subject, order.index(s.task)))
