@@ -371,13 +371,17 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
     config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment, n_keypoints)
     run_on = make_executor(executor, workers=workers, address=ray_address)
     validate = None if validate_with == "none" else validate_with
-    experiments = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,
-                            validate=validate)  # fmt: skip
+    outcome = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,
+                        validate=validate)  # fmt: skip
+    experiments = outcome.experiments
     db = Path(out_dir) / "results.sqlite"
     md, csv = write_leaderboard(db, experiments, out_dir)
     click.echo(md.read_text(encoding="utf-8"))
     ids = ", ".join(f"{t} {e}" for t, e in experiments.items())
     click.echo(f"leaderboard: {md} and {csv}; results: {db} (experiments {ids})")
+    if validate is not None:  # the leaderboard is written; the exit code says what is missing
+        exit_if_failed(outcome.not_replayed, outcome.replayed,
+                       f"runs could not be replayed on {validate}")  # fmt: skip
 
 
 @main.command()

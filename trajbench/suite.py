@@ -116,6 +116,21 @@ class SuiteConfig:
                        name=f"{SUITE_PREFIX}{task}", keypoints=k)  # fmt: skip
 
 
+@dataclass(frozen=True)
+class SuiteOutcome:
+    """What a suite run did.
+
+    Attributes:
+        experiments: per task id, its experiment's id.
+        replayed: runs whose plan the replay tried (``validate``), over every task.
+        not_replayed: of those, the runs that could not be replayed.
+    """
+
+    experiments: dict[str, int]
+    replayed: int = 0
+    not_replayed: int = 0
+
+
 def run_suite(
     config: SuiteConfig,
     out_dir: str | Path,
@@ -124,7 +139,7 @@ def run_suite(
     progress: bool = True,
     resume: bool = False,
     validate: str | None = None,
-) -> dict[str, int]:
+) -> SuiteOutcome:
     """Run every task's experiment (reused when complete and ``resume``), optionally replayed.
 
     Args:
@@ -136,7 +151,7 @@ def run_suite(
         validate: ``"mujoco"`` to replay every plan of a new experiment on the MuJoCo model.
 
     Returns:
-        Per task id, its experiment's id.
+        The experiments, and how many runs the replay tried and could not do.
     """
     from trajbench.experiment import resolve_planners
 
@@ -144,16 +159,19 @@ def run_suite(
         resolve_planners(config.task_config(task))
     db = Path(out_dir) / RESULTS_FILE
     out: dict[str, int] = {}
+    replayed = not_replayed = 0
     for task in config.tasks:
         exp = config.task_config(task)
         eid, ran = run_or_reuse(exp, out_dir, executor=executor, progress=progress, resume=resume)
         if ran and validate:
             from trajbench.validate.results import validate_results
 
-            validate_results(db, source=validate, experiment_id=eid, progress=progress,
-                             render=False)  # fmt: skip
+            summary = validate_results(db, source=validate, experiment_id=eid,
+                                       progress=progress, render=False)  # fmt: skip
+            replayed += summary.attempted
+            not_replayed += len(summary.failed)
         out[task] = eid
-    return out
+    return SuiteOutcome(out, replayed, not_replayed)
 
 
 @dataclass(frozen=True)

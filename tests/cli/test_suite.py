@@ -64,3 +64,17 @@ def test_an_unknown_task_is_refused_with_the_known_ids(shared_data: Path, tmp_pa
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 2 and "did you mean 'comb-hair'" in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_validated_suite_fills_the_tracking_column(shared_data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "v"
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL003",
+            "--side", "R", "--planners", "quintic,spline", "--tasks", "drinking",
+            "--validate", "mujoco", "--out", str(out), "--no-progress"]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    with ResultsStore(out / "results.sqlite") as store:
+        (eid,) = store.experiments()["id"].astype(int)
+    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
+    cell = board.tasks[0].cells[("spline", "tracking_rms")]
+    assert cell.n == 5 and cell.mean > 0, cell
