@@ -104,6 +104,7 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
         InputError: for any bad file or value, before anything is written.
     """
     from trajbench.data.datasets import dataset_keypoints, load_dataset, prepare_trial
+    from trajbench.data.ue_adl import task_motion_problem
 
     profile = load_profile(config.robot)
     series = load_dataset(
@@ -117,6 +118,9 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
     for s in series:
         k = dataset_keypoints(config.dataset, config.keypoints, len(s.t))
         infeasible = ""
+        unusable = task_motion_problem(s)
+        if unusable and config.fit != "record":
+            raise InputError(unusable, source=s.source, field="motion", value=s.trial_id)
         try:
             prepared = prepare_trial(s, limits, k=k, fit=_fit_mode(config.fit),
                                      speed_scale=speed_scale)  # fmt: skip
@@ -133,6 +137,7 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
                 fit=asdict(prepared.fit),
                 notices=tuple(prepared.fit.notices(prepared.trial_id)) if not infeasible else (),
                 infeasible=infeasible,
+                unusable=unusable,
             )
         )
     ids = [t.trial for t in trials]

@@ -42,6 +42,10 @@ class TrialInput:
             of motion), or ``""``; every run of such a trial is ``infeasible`` with this reason
             and plans nothing (``fit="record"``; its keypoints are those of the clipped motion,
             kept for the record).
+        unusable: why the file's content contradicts its name (the arm it names does not move,
+            :func:`trajbench.data.ue_adl.task_motion_problem`), or ``""``; every run of such a
+            trial is ``invalid_input`` with this reason and plans nothing (``fit="record"``;
+            the other fits refuse the dataset).
     """
 
     trial: str
@@ -50,6 +54,7 @@ class TrialInput:
     fit: dict[str, Any]
     notices: tuple[str, ...] = ()
     infeasible: str = ""
+    unusable: str = ""
 
     @property
     def task(self) -> str:

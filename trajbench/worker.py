@@ -32,6 +32,8 @@ def _plan_and_score(task: Task) -> RunRecord:
     from trajbench.metrics.score import score  # imported here: workers import lazily
 
     spec = task.spec
+    if task.trial.unusable:  # kept as an outcome: the file is not what its name says
+        return task.failed(Status.INVALID_INPUT, task.trial.unusable)
     if task.trial.infeasible:  # kept as an outcome: no planner can do what the robot cannot
         return task.failed(Status.INFEASIBLE, "the recorded motion leaves the robot's range of "
                            f"motion: {task.trial.infeasible}")  # fmt: skip

@@ -78,3 +78,22 @@ def test_a_validated_suite_fills_the_tracking_column(shared_data: Path, tmp_path
     board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
     cell = board.tasks[0].cells[("spline", "tracking_rms")]
     assert cell.n == 5 and cell.mean > 0, cell
+
+
+def test_a_file_that_is_not_what_its_name_says_is_a_recorded_outcome(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "c"
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL004",
+            "--side", "R", "--planners", "quintic,spline", "--tasks", "comb-hair",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    with ResultsStore(out / "results.sqlite") as store:
+        (eid,) = store.experiments()["id"].astype(int)
+        runs = store.runs(int(eid))
+    refused = runs[runs["trial"] == "ADL004/CR1"]
+    assert sorted(refused["planner"]) == ["quintic", "spline"]
+    assert set(refused["status"]) == {"invalid_input"}
+    assert all("ADL004CR1angles.csv does not hold the R arm" in m for m in refused["message"])
+    assert set(runs[runs["trial"] != "ADL004/CR1"]["status"]) == {"ok"}

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from trajbench.data.adl import TASKS
 from trajbench.data.ue_adl import (
     SAMPLE_RATE_HZ,
     find_ue_adl_files,
@@ -23,6 +25,7 @@ from trajbench.robot import load_profile
 pytestmark = pytest.mark.shared
 
 N_TRIALS = 81
+TASK_IDS = tuple(TASKS)
 SUBJECTS = [f"ADL00{i}" for i in range(1, 9)]
 DEG_ATOL = 1e-12
 """Tolerance [rad] of the degree-to-radian conversion (round-off only)."""
@@ -152,3 +155,34 @@ def test_every_trial_fits_the_robot_range_of_motion(all_trials) -> None:
     limits = load_profile().limits
     for s in all_trials:
         assert np.all(s.q >= limits.q_min) and np.all(s.q <= limits.q_max), s.trial_id
+
+
+def test_a_file_whose_arm_does_not_move_contradicts_its_name(ue_adl: Path) -> None:
+    from trajbench.data.ue_adl import MIN_TASK_EXCURSION_DEG, task_motion_problem
+
+    resting = load_ue_adl_file(ue_adl / "ADL004" / "ADL004CR1angles.csv")
+    problem = task_motion_problem(resting)
+    assert problem.startswith("ADL004CR1angles.csv does not hold the R arm doing comb-hair")
+    assert "forearm_pronation, moves 4.1 deg" in problem
+    # every other file of every task moves one joint well beyond the bound
+    others = [s for s in load_ue_adl(ue_adl, tasks=TASK_IDS) if s.source != resting.source]
+    assert len(others) == 320
+    assert all(task_motion_problem(s) == "" for s in others)
+    smallest = min(np.degrees(np.ptp(s.q, axis=0)).max() for s in others)
+    assert smallest > 3 * MIN_TASK_EXCURSION_DEG
+    # the same motion without a UE-ADL task (a table, a .mot file) is not judged
+    assert task_motion_problem(replace(resting, task="")) == ""
+
+
+def test_run_refuses_the_resting_arm_file_and_writes_nothing(ue_adl: Path, tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from trajbench.cli import main
+
+    out = tmp_path / "out"
+    args = ["run", "--planners", "quintic", "--dataset", f"ue-adl/comb-hair/v1:{ue_adl}",
+            "--subjects", "ADL004", "--side", "R", "--out", str(out), "--no-report"]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2
+    assert "ADL004CR1angles.csv" in result.output and "field motion" in result.output
+    assert not out.exists()

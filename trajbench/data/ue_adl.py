@@ -111,6 +111,42 @@ def load_ue_adl_file(path: str | Path, *, profile: RobotProfile | None = None) -
                        task=file_task(path).id)  # fmt: skip
 
 
+MIN_TASK_EXCURSION_DEG = 10.0
+"""Smallest excursion [deg] of the most-moving joint that a trial of a UE-ADL task can have.
+
+Measured on the 321 angle files of ADL001-ADL008 (``docs/data.md``): every trial of every task
+moves its most-moving joint by 37.9 deg or more, except ``ADL004CR1angles.csv`` (4.1 deg, a
+finger speed peaking at 0.03 against 6.9 or more elsewhere), which holds the resting other arm.
+"""
+
+
+def task_motion_problem(series: JointSeries) -> str:
+    """Why a UE-ADL trial's content contradicts its name (the arm it names does not move), or "".
+
+    A file named for a task and an arm must hold that arm doing the task; a recording whose
+    joints all stay within :data:`MIN_TASK_EXCURSION_DEG` is not (another arm, at rest).
+
+    Args:
+        series: a trial read by :func:`load_ue_adl_file`; angles [rad], shape (N, 4).
+
+    Returns:
+        One line naming the file, the joint that moves most and its excursion; ``""`` when the
+        trial moves, or when it is not of a UE-ADL task (:data:`~.adl.TASKS`).
+    """
+    if series.task not in TASKS:
+        return ""
+    excursion = np.degrees(np.ptp(series.q, axis=0))
+    j = int(np.argmax(excursion))
+    if excursion[j] >= MIN_TASK_EXCURSION_DEG:
+        return ""
+    name = Path(series.source).name or series.trial_id
+    return (
+        f"{name} does not hold the {series.side} arm doing {adl_task(series.task).name}: its "
+        f"most-moving joint, {JOINT_NAMES[j]}, moves {excursion[j]:.1f} deg in all (every trial "
+        f"of the task moves one joint {MIN_TASK_EXCURSION_DEG:g} deg or more): a resting arm?"
+    )
+
+
 def _angle_files(folder: Path) -> list[Path]:
     return [p for p in folder.glob(GLOB) if p.is_file() and FILE_PATTERN.match(p.name)]
 
