@@ -32,9 +32,11 @@ from trajbench.errors import InputError
 from trajbench.executors import Executor
 from trajbench.experiment import ExperimentConfig
 from trajbench.metrics.catalogue import RAD_TO_DEG
-from trajbench.report.data import BASELINE_PLANNER, OK_STATUS, load_report_data
-from trajbench.report.runset import RunSet, build_run_set
+from trajbench.report.claims import ClaimResult, check_claims, learning_reference
+from trajbench.report.data import BASELINE_PLANNER, OK_STATUS, PAPER_PLANNER, load_report_data
+from trajbench.report.runset import PairedComparison, RunSet, build_run_set
 from trajbench.report.stats import bootstrap_interval
+from trajbench.report.tables import fmt_ci, fmt_pct, paper_pct
 from trajbench.runner import run_or_reuse
 from trajbench.store import RESULTS_FILE, ResultsStore
 
@@ -203,6 +205,9 @@ class TaskResult:
         failures: per planner, ``status x count`` of the runs not OK.
         cells: per (planner, column key), the figure.
         plan_time_ms: per planner, the median plan time [ms].
+        claims: the paper's headline claims on this task, every reading, as the task's report
+            checks them (``ppo`` against ``quintic``, and against the reference it corrected:
+            what the learning adds); empty without runs of both.
     """
 
     task: str
@@ -214,6 +219,7 @@ class TaskResult:
     failures: Mapping[str, str]
     cells: Mapping[tuple[str, str], Cell]
     plan_time_ms: Mapping[str, float]
+    claims: tuple[ClaimResult, ...] = ()
 
     def success(self, planner: str) -> float:
         """OK runs of all runs [%]."""
@@ -280,6 +286,11 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
         counts = group.groupby("status").size()
         failures[str(name)] = ", ".join(f"{s} x{n}" for s, n in counts.items())
     times = runs.groupby("label")["plan_time_s"].median()
+    claims: tuple[ClaimResult, ...] = ()
+    if {PAPER_PLANNER, BASELINE_PLANNER} <= set(plan_set.labels):
+        reference = learning_reference(runs[runs["label"] == PAPER_PLANNER]["settings"])
+        executed = {source: build_run_set(data, source=source) for source in data.sources}
+        claims = tuple(check_claims(plan_set, executed, reference))
     return TaskResult(
         task=task,
         experiment_id=experiment_id,
@@ -293,6 +304,7 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
         failures=failures,
         cells=cells,
         plan_time_ms={str(k): 1e3 * float(v) for k, v in times.items() if np.isfinite(v)},
+        claims=claims,
     )
 
 
@@ -380,10 +392,46 @@ def leaderboard_markdown(board: Leaderboard, settings: Mapping[str, Any] | None 
     for p in sorted(board.mean_rank, key=lambda q: board.mean_rank[q]):
         n = sum((p, RANK_METRIC) in r.cells for r in board.tasks)
         lines.append(f"| {p} | {board.mean_rank[p]:.2f} | {n} |")
+    lines += _claims_markdown(board)
     if settings:
         lines += ["", "## Settings", "", "| planner | settings |", "|---|---|"]
         lines += [f"| {p} | `{s}` |" for p, s in settings.items()]
     return "\n".join(lines) + "\n"
+
+
+def _change(c: PairedComparison | None) -> tuple[float, float, float, int]:
+    """A paired comparison's mean of joints: mean, interval [%] and trials (NaN, 0: none)."""
+    if c is None or c.mean is None:
+        return math.nan, math.nan, math.nan, 0
+    return c.mean.mean, c.mean.ci[0], c.mean.ci[1], int(c.mean.n)
+
+
+def _pct(c: PairedComparison | None) -> str:
+    """``-63.0% [-64.0, -61.9]``, as the claims check prints a change."""
+    mean, low, high, _ = _change(c)
+    return f"{fmt_pct(mean)} {fmt_ci((low, high))}" if np.isfinite(mean) else fmt_pct(mean)
+
+
+def _claims_markdown(board: Leaderboard) -> list[str]:
+    """Per task, the paper's headline claims and what the learning adds (empty without ppo)."""
+    rows = [(r, c) for r in board.tasks for c in r.claims if c.reading.run_set is not None]
+    if not rows:
+        return []
+    lines = ["", f"## The paper's claims per task ({PAPER_PLANNER} vs {BASELINE_PLANNER})", "",
+             f"Each task's claims check (`trajbench report --experiment ID`): the mean over the"
+             f" joints of the per-trial % change of {PAPER_PLANNER} against {BASELINE_PLANNER}"
+             f" with its 95 % interval, the paper's figure and the verdict, and beside it what"
+             f" the learning adds: {PAPER_PLANNER} against the reference spline it corrected"
+             f" (same trials, paired). Reading R1 is the planned trajectory, R2 the executed"
+             f" motion, R3 the executed tracking error.", "",
+             "| task | reading | SD of | trials | change | paper | verdict | learning adds"
+             " (vs reference) |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r, c in rows:
+        n = _change(c.change)[3]
+        lines.append(f"| {r.task} | {c.reading.label} | {c.claim.quantity} | {n} | "
+                     f"{_pct(c.change)} | {paper_pct(c.claim.change_pct)} | {c.verdict} | "
+                     f"{_pct(c.learning)} ({c.learning_reference}) |")  # fmt: skip
+    return lines
 
 
 def leaderboard_frame(board: Leaderboard) -> pd.DataFrame:
@@ -400,6 +448,14 @@ def leaderboard_frame(board: Leaderboard) -> pd.DataFrame:
                 cell = r.cells.get((p, c.key))
                 if cell is not None:
                     rows.append((r.task, p, c.key, cell.mean, cell.low, cell.high, cell.n))
+        for claim in r.claims:
+            if claim.reading.run_set is None:
+                continue
+            tag = f"{claim.reading.reading.key}:{claim.reading.source}:{claim.metric}"
+            for name, comparison in (("claim_change_pct", claim.change),
+                                     ("learning_change_pct", claim.learning)):  # fmt: skip
+                mean, low, high, n = _change(comparison)
+                rows.append((r.task, PAPER_PLANNER, f"{name}:{tag}", mean, low, high, n))
     return pd.DataFrame(rows, columns=["task", "planner", "figure", "mean", "low", "high", "n"])
 
 

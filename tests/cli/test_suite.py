@@ -33,6 +33,7 @@ def test_the_suite_writes_a_leaderboard_and_resumes(shared_data: Path, tmp_path:
     text = _suite(shared_data, out)
     assert "## ue-adl/drinking/v1" in text and "## ue-adl/reach-forward/v1" in text
     assert "Mean rank over tasks" in text
+    assert "claims per task" not in text, "no claims without ppo runs"
     with ResultsStore(out / "results.sqlite") as store:
         experiments = store.experiments()
         assert list(experiments["name"]) == ["suite:ue-adl/drinking/v1",
@@ -97,3 +98,31 @@ def test_a_file_that_is_not_what_its_name_says_is_a_recorded_outcome(
     assert set(refused["status"]) == {"invalid_input"}
     assert all("ADL004CR1angles.csv does not hold the R arm" in m for m in refused["message"])
     assert set(runs[runs["trial"] != "ADL004/CR1"]["status"]) == {"ok"}
+
+
+def test_the_leaderboard_checks_the_claims_and_the_learning_per_task(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "p"
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL001",
+            "--side", "L", "--planners", "quintic,quintic-c4,ppo", "--tasks", "drinking",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    with ResultsStore(out / "results.sqlite") as store:
+        (eid,) = store.experiments()["id"].astype(int)
+    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
+    claims = {c.metric: c for c in board.tasks[0].claims if c.reading.run_set is not None}
+    assert set(claims) == {"std_jerk", "std_q", "std_qd"}, "R1 only: nothing was replayed"
+    jerk = claims["std_jerk"]
+    assert jerk.learning_reference == "quintic-c4" and jerk.change is not None
+    assert jerk.change.mean is not None and jerk.change.mean.n == 5
+    assert jerk.change.mean.mean < 0, "ppo's jerk SD falls against the slope-heuristic quintic"
+    md = (out / "leaderboard.md").read_text(encoding="utf-8")
+    assert "## The paper's claims per task (ppo vs quintic)" in md
+    row = next(line for line in md.splitlines() if "| R1 (plan) | jerk SD |" in line)
+    assert row.startswith("| ue-adl/drinking/v1 |") and "(quintic-c4)" in row
+    assert jerk.verdict in row
+    frame = pd.read_csv(out / "leaderboard.csv")
+    learned = frame[frame["figure"] == "learning_change_pct:R1:plan:std_jerk"]
+    assert len(learned) == 1 and learned["n"].item() == 5
