@@ -13,6 +13,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -146,11 +147,10 @@ def _stop(pids: set[int]) -> None:
             time.sleep(0.2)
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_the_cluster_recipe_on_a_local_ray_head(serial_results: Path, tmp_path: Path) -> None:
-    """docs/sweeps.md's recipe: `ray start --head`, then `trajbench run --executor ray` with
-    Ray's own RAY_ADDRESS (no --ray-address): the cluster's results equal the serial ones."""
+@contextlib.contextmanager
+def _local_ray_head() -> Iterator[dict[str, str]]:
+    """docs/sweeps.md's recipe: a two-CPU head started with `ray start --head`; yields the
+    environment with Ray's own RAY_ADDRESS set to it (no --ray-address), and stops it."""
     pytest.importorskip("ray")
     temp = tempfile.mkdtemp(prefix="tbray", dir="/tmp")  # short: Ray's socket paths are bounded
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
@@ -165,19 +165,45 @@ def test_the_cluster_recipe_on_a_local_ray_head(serial_results: Path, tmp_path: 
         )  # fmt: skip
         found = re.search(r"ray start --address='([^']+)'", started.stdout + started.stderr)
         assert started.returncode == 0 and found, started.stdout + started.stderr
-        out = tmp_path / "cluster"
-        ran = subprocess.run(
-            [sys.executable, "-m", "trajbench.cli", "run", "--planners", ",".join(FAST),
-             "--subjects", "DEMO01,DEMO02", "--executor", "ray", "--no-progress", "--no-report",
-             "--out", str(out)],
-            cwd=REPO, capture_output=True, text=True, timeout=RESUME_TIMEOUT_S,
-            env={**env, "RAY_ADDRESS": found[1]},
-        )  # fmt: skip
-        assert ran.returncode == 0, ran.stderr[-2000:]
-        _assert_same(serial_results, out / "results.sqlite")
+        yield {**env, "RAY_ADDRESS": found[1]}
     finally:
         _stop(_processes_mentioning(temp))
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def _trajbench(args: list[str], env: dict[str, str] | None = None) -> None:
+    ran = subprocess.run([sys.executable, "-m", "trajbench.cli", *args], cwd=REPO, env=env,
+                         capture_output=True, text=True, timeout=RESUME_TIMEOUT_S)  # fmt: skip
+    assert ran.returncode == 0, ran.stderr[-2000:]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_cluster_recipe_on_a_local_ray_head(serial_results: Path, tmp_path: Path) -> None:
+    """`trajbench run --executor ray` on the head: the cluster's results equal the serial ones."""
+    out = tmp_path / "cluster"
+    with _local_ray_head() as env:
+        _trajbench(["run", "--planners", ",".join(FAST), "--subjects", "DEMO01,DEMO02",
+                    "--executor", "ray", "--no-progress", "--no-report", "--out", str(out)],
+                   env)  # fmt: skip
+    _assert_same(serial_results, out / "results.sqlite")
+
+
+@pytest.mark.slow
+@pytest.mark.shared
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_suite_on_a_local_ray_head(shared_data: Path, tmp_path: Path) -> None:
+    """`trajbench suite --executor ray` on the head gives the local suite's leaderboard."""
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL002",
+            "--side", "R", "--planners", ",".join(FAST), "--tasks", "drinking,reach-across",
+            "--no-progress"]  # fmt: skip
+    _trajbench([*args, "--out", str(tmp_path / "local")])
+    with _local_ray_head() as env:
+        _trajbench([*args, "--executor", "ray", "--out", str(tmp_path / "cluster")], env)
+    boards = [pd.read_csv(tmp_path / d / "leaderboard.csv") for d in ("local", "cluster")]
+    boards = [b[b["figure"] != "plan_time_ms"].reset_index(drop=True) for b in boards]
+    assert set(boards[0]["task"]) == {"ue-adl/drinking/v1", "ue-adl/reach-across/v1"}
+    pd.testing.assert_frame_equal(*boards)
 
 
 @pytest.fixture
