@@ -86,6 +86,7 @@ def run_experiment(
     progress: bool = True,
     resume: bool = False,
     on_record: Callable[[RunRecord], None] | None = None,
+    command: str = "trajbench run",
 ) -> ExperimentOutcome:
     """Run an experiment and store it in ``out_dir/results.sqlite``.
 
@@ -97,6 +98,8 @@ def run_experiment(
         resume: continue the newest unfinished experiment with this exact config, running only
             the (trial, planner, seed) runs it does not have yet.
         on_record: called with each finished run (after it is stored).
+        command: the command that started it, named in the interrupt message as the one to
+            repeat with ``--resume`` (``trajbench suite`` for a suite's task).
 
     Raises:
         InputError: for bad input (nothing has been written then), or ``resume`` with no
@@ -160,7 +163,7 @@ def run_experiment(
             store.finish_experiment(eid, provenance.utc_now(), status="interrupted")
             kept = (
                 f"experiment {eid} kept as 'interrupted' with {n_runs} of {n_total} runs; "
-                "`trajbench run --resume` with the same options continues it"
+                f"`{command} --resume` with the same options continues it"
             )
         else:
             store.delete_experiment(eid)
@@ -231,9 +234,12 @@ def run_or_reuse(
     executor: Executor | None = None,
     progress: bool = True,
     resume: bool = False,
+    command: str = "trajbench run",
 ) -> tuple[int, bool]:
     """One experiment of a series (a sweep's point, a suite's task): with ``resume``, the newest
     complete experiment of this exact config in ``out_dir`` is reused and a stopped one continued.
+
+    ``command`` is the series' command (``trajbench suite``), named if it is interrupted.
 
     Returns:
         (experiment id, whether anything ran).
@@ -246,5 +252,6 @@ def run_or_reuse(
     if status == "complete" and eid is not None:
         return int(eid), False
     outcome = run_experiment(config, out_dir, executor=executor, progress=progress,
-                             resume=status in ("running", "interrupted"))  # fmt: skip
+                             resume=status in ("running", "interrupted"),
+                             command=command)  # fmt: skip
     return outcome.experiment_id, True

@@ -164,7 +164,8 @@ def run_suite(
     replayed = not_replayed = 0
     for task in config.tasks:
         exp = config.task_config(task)
-        eid, ran = run_or_reuse(exp, out_dir, executor=executor, progress=progress, resume=resume)
+        eid, ran = run_or_reuse(exp, out_dir, executor=executor, progress=progress,
+                                resume=resume, command="trajbench suite")  # fmt: skip
         if ran and validate:
             from trajbench.validate.results import validate_results
 

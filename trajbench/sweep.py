@@ -286,7 +286,7 @@ def run_sweep(
     for index, point in enumerate(tqdm(pts, desc="sweep", unit="point", disable=not progress)):
         exp = experiment_config(config, index, point)
         eid, _ran = run_or_reuse(exp, out_dir, executor=executor, progress=progress,
-                                 resume=resume)  # fmt: skip
+                                 resume=resume, command="trajbench sweep")  # fmt: skip
         with ResultsStore(db) as store:
             values, failed = objective_values(store, int(eid), config)
         mean = float(np.mean(values)) if values else float("nan")

@@ -210,6 +210,30 @@ def test_an_interrupted_resume_says_the_experiment_is_kept(tmp_path: Path) -> No
         assert store.experiments(include_incomplete=True).status.tolist() == ["interrupted"]
 
 
+@pytest.mark.shared
+def test_an_interrupted_suite_names_the_suite_command_to_resume(
+    shared_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The interrupt is injected after the first stored run (on_record), as Ctrl-C would land."""
+    from trajbench import runner
+    from trajbench.suite import SuiteConfig, run_suite
+
+    real = runner.run_experiment
+
+    def stop(record: object) -> None:
+        raise KeyboardInterrupt
+
+    def interrupted(*args: object, **kwargs: object):  # type: ignore[no-untyped-def]
+        return real(*args, **{**kwargs, "on_record": stop})  # type: ignore[arg-type]
+
+    monkeypatch.setattr(runner, "run_experiment", interrupted)
+    config = SuiteConfig(str(shared_data / "ue_adl"), tasks=("drinking",), experiment=
+                         ExperimentConfig(planners=("quintic",), subjects=("ADL001",), side="L",
+                                          fit="record"))  # fmt: skip
+    with pytest.raises(KeyboardInterrupt, match=r"`trajbench suite --resume` with the same"):
+        run_suite(config, tmp_path, progress=False)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_workers_die_with_a_killed_parent(tmp_path: Path) -> None:
     proc = _start_blocking_run(tmp_path / "res", "--workers", "2")
