@@ -119,8 +119,8 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str | None,
         ablation: bool, executor: str, workers: int, ray_address: str | None, resume: bool,
         out_dir: str, validate_with: str, mode: str, link: str | None, key_file: str | None,
-        drive_opts: tuple[str, ...], progress: bool, report: bool, formats: str, units: str,
-        planner_opts: tuple[str, ...]) -> None:  # fmt: skip
+        drive_opts: tuple[str, ...], plants: int, progress: bool, report: bool, formats: str,
+        units: str, planner_opts: tuple[str, ...]) -> None:  # fmt: skip
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
     from trajbench.executors import make_executor
@@ -137,6 +137,8 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         raise InputError("--validate link needs --link udp://HOST:PORT", field="link")
     figure_formats = parse_formats(formats)
     drive = _drive_settings(drive_opts, validate_with, mode)
+    if plants and validate_with != "mujoco":
+        raise InputError("--plants replays on MuJoCo: add --validate mujoco", field="plants")
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
     kwargs = parse_planner_options(planner_opts, selected)
@@ -176,6 +178,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
             key_file=key_file,
             progress=progress,
             drive=drive,
+            plants=plants,
         )
         click.echo(describe(summary), err=True)
         unvalidated = summary
@@ -446,6 +449,7 @@ def validate(
     link: str | None,
     key_file: str | None,
     drive_opts: tuple[str, ...],
+    plants: int,
     render: bool,
     progress: bool,
     report: bool,
@@ -475,6 +479,7 @@ def validate(
         render=render,
         progress=progress,
         drive=drive,
+        plants=plants,
     )
     click.echo(describe(summary))
     click.echo(tracking_summary(db, summary, units))

@@ -180,6 +180,14 @@ executor_options = _compose(
 )  # fmt: skip
 """The execution options shared by ``run`` and ``sweep`` (docs/sweeps.md)."""
 
+plants_option = click.option(
+    "--plants", type=click.IntRange(0, 64), default=0, show_default=True,
+    help="Also replay every plan on a seeded family of N plausible plants around the drive"
+    " (valve lag and dead time, loop bandwidth, feed-forward, arm mass +-20 %, sensor noise);"
+    " the claims check says on how many each verdict holds (docs/validation.md).",
+)  # fmt: skip
+"""``--plants N``: the plant family of ``validate``, ``run --validate mujoco`` and ``suite``."""
+
 execution_options = _compose(
     click.option("--mode", type=click.Choice(["pneumatic", "servo"]), default="pneumatic",
                  show_default=True, help="MuJoCo actuation: pneumatic drives, or ideal servos."),
@@ -189,9 +197,11 @@ execution_options = _compose(
                  help="The link's shared key file (else $TRAJBENCH_LINK_KEY)."),
     click.option("--drive", "drive_opts", multiple=True, metavar="KEY=VALUE",
                  help="A pneumatic drive or controller setting of the MuJoCo replay (repeatable):"
-                 " valve_time_constant [s], supply_pressure [Pa], deadband, conductance"
-                 " [m^3/(s Pa)], bandwidth [Hz], damping_ratio, feedforward (share, 0..2);"
-                 " see docs/validation.md."),
+                 " preset=ideal|calibrated (default calibrated), valve_time_constant [s],"
+                 " supply_pressure [Pa], deadband, conductance [m^3/(s Pa)], bandwidth [Hz],"
+                 " bandwidth_j1..4, damping_ratio, feedforward (share, 0..2), valve_delay [s],"
+                 " arm_mass, sensor_noise [rad], noise_seed; see docs/validation.md."),
+    plants_option,
 )  # fmt: skip
 """How plans are executed, shared by ``run --validate`` and ``validate``."""
 

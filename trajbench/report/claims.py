@@ -158,6 +158,8 @@ class ClaimResult:
         rules: per variant of the quintic baseline that ran, ``ppo`` against it.
         verdict: against the text's figure.
         verdict_tables: against the figure of the printed Tables 2/3.
+        family: an executed reading on ``mujoco``: the verdict against the text's figure on
+            each plant of the stored plant family, in plant order (empty: no family).
     """
 
     claim: HeadlineClaim
@@ -171,6 +173,7 @@ class ClaimResult:
     rules: tuple[tuple[str, PairedComparison], ...]
     verdict: str
     verdict_tables: str
+    family: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("ours_ppo", "ours_baseline"):
@@ -212,6 +215,17 @@ class ClaimResult:
         """``fall`` when the interval lies below 0, ``rise`` above, else ``no clear change``
         (``not measured`` without an interval)."""
         return direction(self.ci)
+
+    @property
+    def family_agreement(self) -> str:
+        """On how many plants of the family each verdict came out: ``not held on 8 of 8
+        plants``, ``held on 2, undecided on 6 of 8 plants`` (empty: no family)."""
+        if not self.family:
+            return ""
+        counts = {v: self.family.count(v) for v in dict.fromkeys(self.family)}
+        parts = ", ".join(f"{v} on {n}" for v, n in counts.items())
+        same = " (as on the preset)" if set(self.family) == {self.verdict} else ""
+        return f"{parts} of {len(self.family)} plants{same}"
 
     @property
     def reproduced(self) -> bool:
@@ -272,6 +286,7 @@ def check_claims(
     plan: RunSet,
     executed: Mapping[str, RunSet] | None = None,
     reference: str = LEARNING_REFERENCE,
+    family: Sequence[RunSet] = (),
 ) -> list[ClaimResult]:
     """Every headline claim under every reading (R1 on the plan, R2 and R3 on each executed
     source), reading by reading.
@@ -280,6 +295,8 @@ def check_claims(
         plan: the planned motion's run set.
         executed: per executed source (``mujoco``, ``link``), its run set.
         reference: the planner whose plan ``ppo`` corrected (:func:`learning_reference`).
+        family: the run sets of a plant family's replays (``mujoco-plant-k``), in plant order;
+            each ``mujoco`` verdict is also given on every plant.
     """
     results = []
     for rs in reading_sets(plan, executed or {}):
@@ -305,9 +322,23 @@ def check_claims(
                     rules=rules,
                     verdict=verdict(ci, claim.change_pct),
                     verdict_tables=verdict(ci, claim.tables_pct),
+                    family=_family_verdicts(rs, family, metric, claim.change_pct),
                 )
             )
     return results
+
+
+def _family_verdicts(
+    rs: ReadingSet, family: Sequence[RunSet], metric: str, paper_pct: float
+) -> tuple[str, ...]:
+    """The verdict against ``paper_pct`` on each plant (an executed reading on ``mujoco``)."""
+    if not rs.reading.executed or rs.source != EXECUTED_SOURCES[0]:
+        return ()
+    out = []
+    for run_set in family:
+        c = _compare(run_set, metric, BASELINE_PLANNER)
+        out.append(verdict(c.mean.ci, paper_pct) if c is not None and c.mean else NOT_MEASURED)
+    return tuple(out)
 
 
 def _mean_cell(s: ChangeSummary | None, *, with_sd: bool = True) -> str:
@@ -338,6 +369,7 @@ def _why_not_measured(rs: ReadingSet, metric: str) -> str:
 def claims_table(results: Sequence[ClaimResult]) -> Table:
     """The claims check as one table: a row per reading and claim."""
     reference = results[0].learning_reference if results else LEARNING_REFERENCE
+    family = max((len(r.family) for r in results), default=0)
     rows = []
     for r in results:
         v, vt = r.verdict, r.verdict_tables
@@ -356,6 +388,7 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
                 _change_cell(r.learning),
                 vt,
                 v,
+                *((r.family_agreement or DASH,) if family else ()),
             )
         )
     note = (
@@ -370,6 +403,13 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
         f" {PAPER_PLANNER} against its own reference {reference} under the same"
         " reading. Values per joint: the tables below."
     )
+    if family:
+        note += (
+            f" Across the plants: the verdict (text) of each executed reading on mujoco, replayed"
+            f" again on each of {family} plausible plants drawn around its drive (valve lag and"
+            " dead time, loop bandwidth, feed-forward share, arm mass, sensor noise;"
+            " docs/validation.md)."
+        )
     return Table(
         title="Claims check: the paper's headline reductions under each reading",
         columns=(
@@ -384,6 +424,7 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
             f"learning: {PAPER_PLANNER} vs {reference} [%] [interval]",
             "verdict (Tables 2/3)",
             "verdict (text)",
+            *((f"verdict (text) across {family} plants",) if family else ()),
         ),
         rows=tuple(rows),
         note=note,

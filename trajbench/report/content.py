@@ -147,7 +147,8 @@ def build_content(
     exec_sets = {source: build_run_set(data, source=source) for source in data.sources}
     comparisons = compare_planners(run_set)
     ppo_runs = data.runs[data.runs["label"] == PAPER_PLANNER]
-    claims = check_claims(run_set, exec_sets, learning_reference(ppo_runs["settings"]))
+    family = [build_run_set(data, source=source) for source in data.family_sources]
+    claims = check_claims(run_set, exec_sets, learning_reference(ppo_runs["settings"]), family)
     versions = sorted(data.experiment["versions"].items())
     excluded = [excluded_table(run_set)]
     excluded += [excluded_table(s, f"table-excluded-{src}") for src, s in exec_sets.items()]

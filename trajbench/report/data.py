@@ -22,6 +22,7 @@ from trajbench.errors import InputError
 from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.registry import split_id
 from trajbench.store import ResultsStore, stored_settings
+from trajbench.validate.family import is_plant_source
 
 if TYPE_CHECKING:
     from trajbench.planners.base import PlannerSettings
@@ -133,8 +134,15 @@ class ReportData:
 
     @property
     def sources(self) -> list[str]:
-        """Sources of executed motion (``mujoco``, ``link``) that have metrics."""
-        return sorted(set(self.metrics["source"]) - {"plan"})
+        """Sources of executed motion (``mujoco``, ``link``) that have metrics (the plants of a
+        family are :attr:`family_sources`)."""
+        return [s for s in sorted(set(self.metrics["source"]) - {"plan"}) if not is_plant_source(s)]
+
+    @property
+    def family_sources(self) -> list[str]:
+        """The plant family's sources (``mujoco-plant-1`` ...), in plant order."""
+        found = [s for s in set(self.metrics["source"]) if is_plant_source(s)]
+        return sorted(found, key=lambda s: int(s.rsplit("-", 1)[1]))
 
     def ok_metrics(self, source: str = "plan") -> pd.DataFrame:
         """The metric rows of OK runs of one source."""

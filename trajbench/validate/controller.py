@@ -13,6 +13,7 @@ force (:class:`ServoController`). Equations in ``docs/validation.md``.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import mujoco
@@ -205,7 +206,7 @@ class PIDGains:
 def design_gains(
     model: ExoModel,
     *,
-    bandwidth_hz: float = PNEUMATIC_BANDWIDTH,
+    bandwidth_hz: float | NDArray = PNEUMATIC_BANDWIDTH,
     damping_ratio: float = DAMPING_RATIO,
     mj_model: mujoco.MjModel | None = None,
 ) -> PIDGains:
@@ -214,10 +215,10 @@ def design_gains(
     ``kp = I w^2``, ``kd = 2 zeta I w - c_q`` (the drive's flow loss already damps; kd >= 0),
     ``ki = INTEGRAL_FRACTION * kp * w``, with ``w = 2 pi bandwidth_hz`` and ``I`` the diagonal of
     the mass matrix (plus rotor inertia) at mid range of motion (``mj_model`` reuses a compiled
-    model).
+    model). ``bandwidth_hz`` [Hz] is one value for every joint or one a joint, shape (4,).
     """
     inertia = nominal_inertia(model, mj_model)
-    w = 2 * np.pi * bandwidth_hz
+    w = 2 * np.pi * np.asarray(bandwidth_hz, dtype=float)
     c_q = np.array([d.flow_damping for d in model.drives])
     kp = inertia * w**2
     kd = np.maximum(2 * damping_ratio * inertia * w - c_q, 0.0)
@@ -238,6 +239,10 @@ class PneumaticController:
         integral: the error integral per joint [rad s] to start from, 4 values, updated in place
             (the robot link's server carries it from one stream period to the next); None
             starts at zero.
+        delay: dead time between the command and the valve, in control periods (0: none); the
+            valve holds the first command until the first delayed one arrives.
+        noise: added to the angles the controller reads [rad], shape (updates, 4), one row a
+            control update (None: a clean measurement); the log keeps the true angles.
     """
 
     def __init__(
@@ -249,7 +254,11 @@ class PneumaticController:
         mj_model: mujoco.MjModel | None = None,
         control_period: float = CONTROL_PERIOD,
         integral: list[float] | None = None,
+        delay: int = 0,
+        noise: NDArray | None = None,
     ) -> None:
+        self.delay = int(delay)
+        self.noise = None if noise is None else np.asarray(noise, dtype=float).tolist()
         self.gains = gains or design_gains(model, mj_model=mj_model)
         t_max = model.torque_limits
         h = ref.t[1] - ref.t[0] if ref.t.size > 1 else model.timestep
@@ -280,6 +289,17 @@ class PneumaticController:
         self._h = float(h) * every
         self._integral = [0.0] * N_JOINTS if integral is None else integral
         self.n_steps = len(self._q)
+        if self.noise is not None and len(self.noise) < self.updates:
+            raise InputError(
+                f"sensor noise needs {self.updates} rows (one a control update), got"
+                f" {len(self.noise)}",
+                field="noise",
+            )
+
+    @property
+    def updates(self) -> int:
+        """Control updates over the reference: one every control period but the last."""
+        return len(range(0, self.n_steps - 1, self._every))
 
     def step(self, k: int, qpos: list[float], qvel: list[float]) -> tuple[list[float], list[bool]]:
         """The valve commands for physics step ``k``.
@@ -329,14 +349,24 @@ class PneumaticController:
         vs: list[list[float]] = []
         fs: list[list[float]] = []
         ss: list[list[bool]] = []
-        for k in range(0, self.n_steps - 1, every):
+        noise, delay = self.noise, self.delay
+        queue: deque[list[float]] = deque()
+        for i, k in enumerate(range(0, self.n_steps - 1, every)):
             qp = qpos.tolist()
             qv = qvel.tolist()
-            u, sat = control(k, qp, qv)
-            ctrl[0] = valve_opening(u[0], db0)
-            ctrl[1] = valve_opening(u[1], db1)
-            ctrl[2] = valve_opening(u[2], db2)
-            ctrl[3] = valve_opening(u[3], db3)
+            if noise is None:
+                u, sat = control(k, qp, qv)
+            else:
+                n = noise[i]
+                u, sat = control(k, [qp[0] + n[0], qp[1] + n[1], qp[2] + n[2], qp[3] + n[3]], qv)
+            opening = [valve_opening(u[0], db0), valve_opening(u[1], db1),
+                       valve_opening(u[2], db2), valve_opening(u[3], db3)]  # fmt: skip
+            if delay:
+                if not queue:
+                    queue.extend([opening] * delay)  # the valve holds the first command
+                queue.append(opening)
+                opening = queue.popleft()
+            ctrl[:] = opening
             step(m, d, every)
             qs.append(qp)
             vs.append(qv)

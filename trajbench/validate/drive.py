@@ -16,11 +16,20 @@ key                      unit           what
 ``feedforward``          1              share of the model-based feed-forward the controller
                                         applies (1: it knows the model exactly; 0: feedback
                                         only; 0.8: its model is 20 % short of the plant)
+``bandwidth_j1`` .. 4    Hz             one joint's loop bandwidth (0: ``bandwidth``)
+``valve_delay``          s              dead time between the controller and the valve
+``arm_mass``             1              the plant's arm mass over the controller model's
+``sensor_noise``         rad            SD of white noise on the angles the controller reads
+``noise_seed``           1              seed of that noise
 =======================  =============  =====================================================
 
-The same values apply to the four joints (the drives keep their own cylinders). The defaults are
-the model's (:mod:`trajbench.validate.actuators`, :mod:`trajbench.validate.controller`), so
-``DriveSettings()`` replays exactly as before. Every MuJoCo replay stores its settings as rows
+The same values apply to the four joints (the drives keep their own cylinders), except the
+per-joint loop bandwidths. The defaults are the model's (:mod:`trajbench.validate.actuators`,
+:mod:`trajbench.validate.controller`): ``DriveSettings()`` is the preset ``ideal``, a plant the
+controller knows exactly. :data:`PRESETS` names the settings a study replays with;
+:data:`DEFAULT_PRESET` (``calibrated``, tracking within the literature's band for pneumatic
+rotary joints, ``docs/validation.md`` section 2c) is what the executed readings use when no
+``--drive`` is given. Every MuJoCo replay stores its settings as rows
 ``exec_drive_KEY`` (joint ``all``) beside the executed motion, so a report can say which drive
 an executed metric comes from.
 """
@@ -34,6 +43,7 @@ from typing import Any
 
 from trajbench.errors import InputError
 from trajbench.inputs import check_table
+from trajbench.settings import near
 from trajbench.validate.actuators import (
     DEFAULT_DRIVES,
     DEFAULT_VALVE,
@@ -95,10 +105,21 @@ DRIVE_KEYS: dict[str, DriveKey] = {
     "bandwidth": DriveKey("Hz", 0.0, 50.0, True, "closed-loop bandwidth of the PID design"),
     "damping_ratio": DriveKey("1", 0.0, 5.0, True, "damping ratio of the PID design"),
     "feedforward": DriveKey("1", 0.0, 2.0, False, "share of the model feed-forward applied"),
+    **{
+        f"bandwidth_j{j}": DriveKey("Hz", 0.0, 50.0, False, f"J{j} loop bandwidth (0: bandwidth)")
+        for j in range(1, 5)
+    },
+    "valve_delay": DriveKey("s", 0.0, 0.1, False, "dead time before the valve"),
+    "arm_mass": DriveKey("1", 0.5, 2.0, False, "plant arm mass over the model's"),
+    "sensor_noise": DriveKey("rad", 0.0, 0.01, False, "SD of the angle sensor noise"),
+    "noise_seed": DriveKey("1", 0.0, 2.0**31 - 1, False, "seed of the sensor noise"),
 }
 """The settable keys, their units and valid ranges."""
 
-DRIVE_SCHEMA: dict[str, str] = {key: "number" for key in DRIVE_KEYS}
+PRESET_KEY = "preset"
+"""The key that names a preset (``--drive preset=ideal``); the other keys apply on top of it."""
+
+DRIVE_SCHEMA: dict[str, str] = {PRESET_KEY: "string", **{key: "number" for key in DRIVE_KEYS}}
 """The keys as a :func:`trajbench.inputs.check_table` schema."""
 
 
@@ -114,6 +135,15 @@ class DriveSettings:
         bandwidth: closed-loop natural frequency of the gain design [Hz].
         damping_ratio: closed-loop damping ratio of the gain design [-].
         feedforward: share of the model-based feed-forward applied [-] (1: exact model).
+        bandwidth_j1: J1's loop bandwidth [Hz] (0: ``bandwidth``); likewise ``bandwidth_j2``
+            .. ``bandwidth_j4``.
+        valve_delay: dead time between the controller's command and the valve [s] (hoses,
+            fieldbus), rounded to whole control periods.
+        arm_mass: the plant's arm mass over the arm mass of the controller's model [-]
+            (feed-forward and gains keep the nominal arm; 1: they match).
+        sensor_noise: SD of white noise on the joint angles the controller reads [rad]
+            (independent per joint and control update; the velocity is read clean).
+        noise_seed: seed of the sensor noise (a whole number).
         source: where the values came from, for messages (``--drive``).
     """
 
@@ -124,6 +154,14 @@ class DriveSettings:
     bandwidth: float = BANDWIDTH_HZ
     damping_ratio: float = DAMPING
     feedforward: float = 1.0
+    bandwidth_j1: float = 0.0
+    bandwidth_j2: float = 0.0
+    bandwidth_j3: float = 0.0
+    bandwidth_j4: float = 0.0
+    valve_delay: float = 0.0
+    arm_mass: float = 1.0
+    sensor_noise: float = 0.0
+    noise_seed: float = 0.0
     source: str = field(default=FIELD, compare=False)
 
     def __post_init__(self) -> None:
@@ -142,6 +180,24 @@ class DriveSettings:
                     value=value,
                 )
             object.__setattr__(self, key, float(value))
+        if self.noise_seed != int(self.noise_seed):
+            raise InputError(
+                f"the noise seed must be a whole number, got {self.noise_seed:g}",
+                field=f"{self.source}.noise_seed",
+                value=self.noise_seed,
+            )
+
+    @property
+    def bandwidths(self) -> tuple[float, float, float, float]:
+        """Each joint's loop bandwidth [Hz], J1..J4 (``bandwidth`` where a joint's is 0)."""
+        b = [getattr(self, f"bandwidth_j{j}") or self.bandwidth for j in range(1, 5)]
+        return (b[0], b[1], b[2], b[3])
+
+    @property
+    def preset(self) -> str | None:
+        """The name of the preset these settings are (None: none of :data:`PRESETS`)."""
+        mine = self.values()
+        return next((name for name, p in PRESETS.items() if p.values() == mine), None)
 
     def values(self) -> dict[str, float]:
         """Every key with its value (SI units), in :data:`DRIVE_KEYS` order."""
@@ -149,7 +205,7 @@ class DriveSettings:
 
     @property
     def is_default(self) -> bool:
-        """True when every value is the model's default."""
+        """True when every value is the model's default (the preset ``ideal``)."""
         return self.values() == DriveSettings().values()
 
     def changed(self) -> dict[str, float]:
@@ -172,14 +228,27 @@ class DriveSettings:
         return [("all", ROW_PREFIX + key, value) for key, value in self.values().items()]
 
     def describe(self) -> str:
-        """One line: ``valve 25 ms, supply 6 bar, deadband 0.05, ...``."""
+        """One line: ``preset calibrated: valve 25 ms, supply 6 bar, deadband 0.05, ...``."""
         v = self.values()
-        return (
+        bw = self.bandwidths
+        loops = f"{bw[0]:g} Hz" if len(set(bw)) == 1 else "/".join(f"{b:g}" for b in bw) + " Hz"
+        text = (
             f"valve lag {v['valve_time_constant'] * 1e3:g} ms, supply"
             f" {v['supply_pressure'] / PASCAL_PER_BAR:g} bar, deadband {v['deadband']:g},"
-            f" conductance {v['conductance']:g} m^3/(s Pa), PID bandwidth {v['bandwidth']:g} Hz"
+            f" conductance {v['conductance']:g} m^3/(s Pa), PID bandwidth {loops}"
             f" (damping {v['damping_ratio']:g}), feed-forward x{v['feedforward']:g}"
         )
+        if v["valve_delay"]:
+            text += f", valve dead time {v['valve_delay'] * 1e3:g} ms"
+        if v["arm_mass"] != 1.0:
+            text += f", arm mass x{v['arm_mass']:g} of the model's"
+        if v["sensor_noise"]:
+            text += (
+                f", angle noise {math.degrees(v['sensor_noise']):.3g} deg SD"
+                f" (seed {int(v['noise_seed'])})"
+            )
+        name = self.preset
+        return f"preset {name}: {text}" if name else text
 
     @classmethod
     def of_drives(cls, drives: Sequence[PneumaticDrive]) -> DriveSettings | None:
@@ -203,15 +272,19 @@ class DriveSettings:
     @classmethod
     def from_table(cls, table: Any, *, source: str = FIELD, where: str = "") -> DriveSettings:
         """Settings from a parsed table ``{key: number}``: unknown keys name the nearest valid
-        one; missing keys keep their default. ``source``/``where`` name the table in messages
+        one; missing keys keep the value of the preset ``preset = "NAME"`` when the table names
+        one, else the default (``ideal``). ``source``/``where`` name the table in messages
         (``--drive``, or a table's dotted path).
 
         Raises:
-            InputError: a table that is not one, an unknown key, a value that is not a number
-                or out of its range.
+            InputError: a table that is not one, an unknown key or preset, a value that is not
+                a number or out of its range.
         """
-        checked = check_table(table, DRIVE_SCHEMA, source=None, where=where or source)
-        return cls(**checked, source=where or source)
+        where = where or source
+        checked = check_table(table, DRIVE_SCHEMA, source=None, where=where)
+        name = checked.pop(PRESET_KEY, None)
+        base = preset(name, field=f"{where}.{PRESET_KEY}").values() if name is not None else {}
+        return cls(**{**base, **checked}, source=where)
 
 
 def _number(text: str, key: str, option: str) -> float:
@@ -230,7 +303,9 @@ def parse_drive_options(options: Sequence[str]) -> DriveSettings:
     """Drive settings from ``KEY=VALUE`` strings (``--drive``, repeatable).
 
     Args:
-        options: e.g. ``("valve_time_constant=0.08", "bandwidth=4")``; no options: defaults.
+        options: e.g. ``("valve_time_constant=0.08", "bandwidth=4")``, or a preset and changes
+            to it, ``("preset=ideal", "feedforward=0.8")``; keys not given keep the preset's
+            value (without ``preset``: the default, ``ideal``).
 
     Raises:
         InputError: an option without ``=``, an unknown key (naming the nearest), a key given
@@ -247,10 +322,11 @@ def parse_drive_options(options: Sequence[str]) -> DriveSettings:
                 field=FIELD,
                 value=option,
             )
-        check_table({key: 0.0}, DRIVE_SCHEMA, source=None, where=FIELD)  # did you mean
+        check_table({key: 0.0}, dict.fromkeys(DRIVE_SCHEMA, "any"), source=None,
+                    where=FIELD)  # fmt: skip
         if key in table:
             raise InputError("given twice", field=f"{FIELD}.{key}", value=option)
-        table[key] = _number(text.strip(), key, option)
+        table[key] = text.strip() if key == PRESET_KEY else _number(text.strip(), key, option)
     return DriveSettings.from_table(table)
 
 
@@ -264,3 +340,46 @@ def settings_of_rows(rows: dict[str, float]) -> DriveSettings | None:
             return None
         values[key] = rows[name]
     return DriveSettings(**values, source="stored execution")
+
+
+PRESETS: dict[str, DriveSettings] = {
+    "ideal": DriveSettings(source="preset ideal"),
+    "calibrated": DriveSettings(
+        bandwidth=2.29,
+        bandwidth_j1=2.29,
+        bandwidth_j2=2.29,
+        bandwidth_j3=2.9,
+        bandwidth_j4=7.73,
+        feedforward=0.7,
+        source="preset calibrated",
+    ),
+}
+"""Named drive settings. ``ideal``: the model's drives with a controller that knows the plant
+exactly and 8 Hz loops, which tracks the UE-ADL drinking plans 14-220 times tighter than
+pneumatic rotary joints are reported to; ``calibrated``: settings found by the seeded search of
+``benchmarks/drive_calibration.py`` so that the whole-motion RMS tracking error is 0.5-1 % of
+each joint's excursion on the shared drinking trials (``docs/validation.md`` section 2c)."""
+
+DEFAULT_PRESET = "calibrated"
+"""The preset of the executed readings (``trajbench validate``, ``run --validate mujoco``,
+``suite --validate mujoco``) when no ``--drive`` is given."""
+
+
+def preset(name: str, *, field: str = f"{FIELD}.{PRESET_KEY}") -> DriveSettings:
+    """The settings of a named preset.
+
+    Raises:
+        InputError: an unknown name (naming the presets and the nearest).
+    """
+    if name not in PRESETS:
+        raise InputError(
+            f"unknown drive preset {name!r}; presets: {', '.join(PRESETS)}{near(name, PRESETS)}",
+            field=field,
+            value=name,
+        )
+    return PRESETS[name]
+
+
+def default_drive() -> DriveSettings:
+    """The settings of the executed readings without ``--drive``: :data:`DEFAULT_PRESET`."""
+    return PRESETS[DEFAULT_PRESET]

@@ -23,10 +23,13 @@ from trajbench.validate.controller import (
     PneumaticController,
     ServoController,
     control_period_for,
+    Reference,
     design_gains,
     feedforward_torque,
+    inverse_dynamics,
     sample_reference,
     timestep_for,
+    with_drive_losses,
 )
 from trajbench.validate.drive import DriveSettings
 from trajbench.validate.mujoco_model import MODES, ExoModel
@@ -168,6 +171,9 @@ def replay(
         m = (model if h == model.timestep else model.with_timestep(h)).compile(mode)
     else:
         m = mj_model
+    # the plant: the controller's model (m) unless the arm's mass differs from the model's
+    mass = drive.arm_mass if mode == "pneumatic" and drive is not None else 1.0
+    plant = m if mass == 1.0 else _heavier(model, mass).with_timestep(m.opt.timestep).compile(mode)
     if control_period is None:
         control_period = control_period_for(trajectory.dt, m.opt.timestep)
     start = time.perf_counter()
@@ -177,28 +183,34 @@ def replay(
         drive = replace(drive, feedforward=0.0)  # what is recorded: no feed-forward at all
     tau_model = feedforward_torque(model, m, trajectory, ref) if feedforward else None
     tau_ff = tau_model if tau_model is None or share == 1.0 else share * tau_model
-    d = mujoco.MjData(m)
+    d = mujoco.MjData(plant)
     d.qpos[:] = ref.q[0]
     d.qvel[:] = ref.qd[0]
     t_max = model.torque_limits
+    hold = None  # the torque that holds the plant in the first posture [N m]
     if mode == "pneumatic" and tau_model is not None:
-        d.act[:] = np.clip(tau_model[0] / t_max, -1.0, 1.0)  # the drives hold the first posture
-    mujoco.mj_forward(m, d)
+        hold = tau_model[0] if plant is m else _holding_torque(model, plant, trajectory, ref)
+        d.act[:] = np.clip(hold / t_max, -1.0, 1.0)  # the drives hold the first posture
+    mujoco.mj_forward(plant, d)
 
     if mode == "pneumatic":
+        design = drive or DriveSettings()  # valves that differ by joint: the default gains
         if gains is None:
-            design = drive or DriveSettings()  # valves that differ by joint: the default gains
-            gains = design_gains(model, bandwidth_hz=design.bandwidth,
+            gains = design_gains(model, bandwidth_hz=np.array(design.bandwidths),
                                  damping_ratio=design.damping_ratio, mj_model=m)  # fmt: skip
         integral = None
-        if tau_model is not None and share != 1.0:
+        if hold is not None and tau_model is not None and (share != 1.0 or plant is not m):
             # the integrator holds what the feed-forward lacks at the start (the arm at rest)
-            integral = ((1.0 - share) * tau_model[0] / gains.ki).tolist()
+            integral = ((hold - share * tau_model[0]) / gains.ki).tolist()
         controller: PneumaticController | ServoController = PneumaticController(
             model, ref, tau_ff, gains, mj_model=m, control_period=control_period,
-            integral=integral,
+            integral=integral, delay=round(design.valve_delay / control_period),
         )  # fmt: skip
-        log = controller.run(m, d)
+        if design.sensor_noise:
+            rng = np.random.default_rng(int(design.noise_seed))
+            controller.noise = rng.normal(0.0, design.sensor_noise,
+                                          (controller.updates, N_JOINTS)).tolist()  # fmt: skip
+        log = controller.run(plant, d)
         sat = log.saturated
     else:
         log = ServoController(model, ref, tau_ff, mj_model=m).run(m, d)
@@ -211,6 +223,20 @@ def replay(
     result = execution_result(mode, trajectory, executed, model, log.period, per_sample, log.qd,
                      log.torque, sat, wall, warnings)  # fmt: skip
     return replace(result, timestep=float(m.opt.timestep), control_period=log.period, drive=drive)
+
+
+def _heavier(model: ExoModel, mass: float) -> ExoModel:
+    """The model with the arm's mass (every segment's, with its moments) times ``mass``."""
+    arm = model.arm
+    return replace(model, subject=replace(arm, body_mass=arm.body_mass * mass))
+
+
+def _holding_torque(
+    model: ExoModel, plant: mujoco.MjModel, trajectory: Trajectory, ref: Reference
+) -> NDArray:
+    """The plant's torque demand at the plan's first sample [N m], shape (4,)."""
+    at_start = inverse_dynamics(plant, trajectory.q[:1], trajectory.qd[:1], trajectory.qdd[:1])
+    return with_drive_losses(model, at_start, ref.qd[:1])[0]
 
 
 def _warnings(d: mujoco.MjData) -> tuple[str, ...]:

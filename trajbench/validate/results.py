@@ -24,7 +24,8 @@ from trajbench.metrics.catalogue import MetricRow
 from trajbench.robot import load_profile
 from trajbench.store import ResultsStore, results_db
 from trajbench.types import Trajectory
-from trajbench.validate.drive import DriveSettings
+from trajbench.validate.drive import DriveSettings, default_drive
+from trajbench.validate.family import plant_source
 
 RENDER_FILE = "render_keypoints.png"
 SOURCES = ("mujoco", "link")
@@ -134,6 +135,8 @@ def validate_results(
     render: bool = True,
     progress: bool = True,
     drive: DriveSettings | None = None,
+    plants: int = 0,
+    plant_seed: int | None = None,
 ) -> ValidationSummary:
     """Execute the stored plans of an experiment and store what was executed.
 
@@ -148,7 +151,12 @@ def validate_results(
         render: write the keypoint render of the first trial.
         progress: show a progress bar.
         drive: the pneumatic drive and controller settings of the MuJoCo replay (None: the
-            model's defaults); recorded with every execution as ``exec_drive_*`` rows.
+            preset :data:`~trajbench.validate.drive.DEFAULT_PRESET`); recorded with every
+            execution as ``exec_drive_*`` rows.
+        plants: also replay every plan on a seeded family of this many plants around the drive
+            (:func:`~trajbench.validate.family.plant_family`), stored as sources
+            ``mujoco-plant-1`` .. ``mujoco-plant-N`` (metrics only); 0: none.
+        plant_seed: the family's seed (None: :data:`~trajbench.validate.family.FAMILY_SEED`).
 
     Raises:
         InputError: a missing database or experiment, an unknown source or planner, drive
@@ -162,6 +170,9 @@ def validate_results(
     if source not in SOURCES:
         raise InputError(f"unknown source {source!r}; valid: {SOURCES}", field="validate")
     check_drive_use(drive, source=source, mode=mode)
+    family = _family(source, mode, drive, plants, plant_seed)
+    if source == "mujoco" and mode == "pneumatic" and drive is None:
+        drive = default_drive()
     db = results_db(results)
     folder = db.parent
     with ResultsStore(db, must_exist=True) as store:
@@ -220,6 +231,11 @@ def validate_results(
                 dt=result.executed.dt,
                 series=_series_rows(result.series(), result.executed.dt),
             )
+            for k, plant in enumerate(family, start=1):
+                on_plant = replay_on(Trajectory(dt, q), models[key], plant)
+                rows = [MetricRow(j, n, v) for j, n, v in on_plant.rows()]
+                rows.append(MetricRow("all", "exec_ok", float(on_plant.ok)))
+                store.add_execution(int(run.id), plant_source(k), rows)
             done += 1
         notes: list[str] = []
         if render and models and source == "mujoco":
@@ -232,12 +248,34 @@ def validate_results(
                              _mode_words(source, mode, link, drive), skipped)  # fmt: skip
 
 
+def _family(
+    source: str, mode: str, drive: DriveSettings | None, plants: int, seed: int | None
+) -> tuple[DriveSettings, ...]:
+    """The plants to replay on besides the drive itself (checked before anything runs)."""
+    from trajbench.validate.family import FAMILY_SEED, plant_family
+
+    if not plants:
+        return ()
+    if source != "mujoco" or mode != "pneumatic":
+        raise InputError("a plant family varies the MuJoCo pneumatic drives: drop --plants, or"
+                         " validate on MuJoCo in pneumatic mode", field="plants", value=plants)  # fmt: skip
+    base = drive if drive is not None else default_drive()
+    return plant_family(base, plants, seed=FAMILY_SEED if seed is None else seed)
+
+
+def replay_on(plan: Trajectory, model: Any, plant: DriveSettings) -> Any:
+    """The pneumatic replay of ``plan`` on one plant of a family."""
+    from trajbench.validate.replay import replay
+
+    return replay(plan, model, drive=plant)
+
+
 def _mode_words(source: str, mode: str, link: str | None, drive: DriveSettings | None) -> str:
     if source == "link":
         return f"over the robot link {link}"
     if mode == "servo":
         return "on the MuJoCo model with ideal servos"
-    if drive is None or drive.is_default:
+    if drive is None:
         return "on the MuJoCo model with pneumatic drives"
     return f"on the MuJoCo model with pneumatic drives ({drive.describe()})"
 
