@@ -46,7 +46,9 @@ def figures(name: str, settings: DriveSettings, cases: list[Case]) -> str:
     cells = []
     for j in range(4):
         p10, p90 = np.nanpercentile(pct[:, j], [10, 90])
-        cells.append(f"{np.nanmean(pct[:, j]):.2f} ({p10:.2f}-{p90:.2f}) / {np.nanmean(deg[:, j]):.3f}")
+        cells.append(
+            f"{np.nanmean(pct[:, j]):.2f} ({p10:.2f}-{p90:.2f}) / {np.nanmean(deg[:, j]):.3f}"
+        )
     inside = all(BAND[0] <= np.nanmean(pct[:, j]) <= BAND[1] for j in range(4))
     return f"| {name} | {len(cases)} | " + " | ".join(cells) + f" | {'yes' if inside else 'no'} |"
 
@@ -67,7 +69,7 @@ def main() -> None:
     print(f"{len(cases)} drinking trials: {len(calib)} to calibrate on (seed {args.seed}),"
           f" {len(held)} held out", file=sys.stderr)  # fmt: skip
     best, candidates = calibrate(calib, progress=lambda s: print(s, file=sys.stderr))
-    print("| feed-forward | bandwidths J1..J4 [Hz] | mean % of excursion J1..J4 | worst |ln(p/0.75)| |")
+    print("| feed-forward | bandwidths J1..J4 [Hz] | mean % of excursion J1..J4 | worst miss |")
     print("|---|---|---|---|")
     for c in candidates:
         bw = "/".join(f"{b:g}" for b in c.settings.bandwidths)

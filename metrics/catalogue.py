@@ -270,8 +270,10 @@ _DRIVE_SETTINGS = (
     ("bandwidth", "Hz", "PID bandwidth", "the closed-loop bandwidth the gains are set for"),
     ("damping_ratio", "1", "PID damping ratio", "the damping ratio the gains are set for"),
     ("feedforward", "1", "feed-forward share", "the share of the model feed-forward applied"),
-    *((f"bandwidth_j{j}", "Hz", f"J{j} loop bandwidth", f"J{j}'s loop bandwidth (0: the PID's)")
-      for j in range(1, 5)),
+    *(
+        (f"bandwidth_j{j}", "Hz", f"J{j} loop bandwidth", f"J{j}'s loop bandwidth (0: the PID's)")
+        for j in range(1, 5)
+    ),
     ("valve_delay", "s", "valve dead time", "the dead time between controller and valves"),
     ("arm_mass", "1", "arm mass factor", "the plant's arm mass over the controller model's"),
     ("sensor_noise", "rad", "angle sensor noise", "the SD of the noise on the measured angles"),

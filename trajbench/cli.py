@@ -22,6 +22,7 @@ from trajbench.cli_support import (
     experiment_option,
     handle_errors,
     planner_opt_option,
+    plants_option,
     profile_option,
     progress_option,
     split_list,
@@ -350,12 +351,13 @@ def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
     show_default=True,
     help="Results folder (one experiment a task, leaderboard.md, leaderboard.csv).",
 )
+@plants_option
 @executor_options
 @progress_option
 @handle_errors
 def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, side: str | None,
           seeds: int, n_keypoints: int | None, profile: str | None, planner_opts: tuple[str, ...],
-          validate_with: str, out_dir: str, executor: str, workers: int,
+          validate_with: str, out_dir: str, plants: int, executor: str, workers: int,
           ray_address: str | None, resume: bool, progress: bool) -> None:  # fmt: skip
     """Run the task suite (every task, subject, arm and trial with every planner) and write the
     leaderboard. Trials the robot cannot do as recorded are kept as infeasible outcomes."""
@@ -374,8 +376,10 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
     config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment, n_keypoints)
     run_on = make_executor(executor, workers=workers, address=ray_address)
     validate = None if validate_with == "none" else validate_with
+    if plants and validate is None:
+        raise InputError("--plants replays on MuJoCo: add --validate mujoco", field="plants")
     outcome = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,
-                        validate=validate)  # fmt: skip
+                        validate=validate, plants=plants)  # fmt: skip
     experiments = outcome.experiments
     db = Path(out_dir) / "results.sqlite"
     md, csv = write_leaderboard(db, experiments, out_dir)

@@ -139,6 +139,7 @@ def run_suite(
     progress: bool = True,
     resume: bool = False,
     validate: str | None = None,
+    plants: int = 0,
 ) -> SuiteOutcome:
     """Run every task's experiment (reused when complete and ``resume``), optionally replayed.
 
@@ -149,6 +150,9 @@ def run_suite(
         progress: progress bars on stderr.
         resume: reuse each task's complete experiment and continue a stopped one.
         validate: ``"mujoco"`` to replay every plan of a new experiment on the MuJoCo model.
+        plants: with ``validate``, also replay on a seeded family of this many plants
+            (:func:`~trajbench.validate.family.plant_family`); the leaderboard then says on how
+            many plants each planner's tracking differs from ``quintic``'s.
 
     Returns:
         The experiments, and how many runs the replay tried and could not do.
@@ -167,7 +171,7 @@ def run_suite(
             from trajbench.validate.results import validate_results
 
             summary = validate_results(db, source=validate, experiment_id=eid,
-                                       progress=progress, render=False)  # fmt: skip
+                                       progress=progress, render=False, plants=plants)  # fmt: skip
             replayed += summary.attempted
             not_replayed += len(summary.failed)
         out[task] = eid
@@ -203,6 +207,8 @@ class TaskResult:
         failures: per planner, ``status x count`` of the runs not OK.
         cells: per (planner, column key), the figure.
         plan_time_ms: per planner, the median plan time [ms].
+        family: per planner, on how many plants of the stored plant family its executed
+            tracking RMS is lower or higher than ``quintic``'s (empty: no family).
     """
 
     task: str
@@ -214,6 +220,7 @@ class TaskResult:
     failures: Mapping[str, str]
     cells: Mapping[tuple[str, str], Cell]
     plan_time_ms: Mapping[str, float]
+    family: Mapping[str, str] = field(default_factory=dict)
 
     def success(self, planner: str) -> float:
         """OK runs of all runs [%]."""
@@ -275,6 +282,7 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
                 if len(diff):
                     low, high = _paired_subject_interval(diff)
             cells[(label, col.key)] = Cell(float(values.mean()), low, high, len(values))
+    family = _family_tracking(data, [str(p) for p in data.planners])
     failures: dict[str, str] = {}
     for name, group in runs[runs["status"] != OK_STATUS].groupby("label", sort=False):
         counts = group.groupby("status").size()
@@ -293,7 +301,33 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
         failures=failures,
         cells=cells,
         plan_time_ms={str(k): 1e3 * float(v) for k, v in times.items() if np.isfinite(v)},
+        family=family,
     )
+
+
+def _family_tracking(data: Any, planners: Sequence[str]) -> dict[str, str]:
+    """Per planner but ``quintic``: on how many plants its executed tracking RMS is lower than
+    ``quintic``'s (the paired subject-level interval of the difference below 0), higher (above
+    0), or neither (across 0), as ``lower on 8 of 8 plants``."""
+    col = next(c for c in COLUMNS if c.source == "mujoco")
+    sets = [build_run_set(data, source=s) for s in data.family_sources]
+    out: dict[str, str] = {}
+    for label in planners:
+        if label == BASELINE_PLANNER or not sets:
+            continue
+        found = []
+        for run_set in sets:
+            if not {label, BASELINE_PLANNER} <= set(run_set.labels):
+                continue
+            diff = (run_set.series(label, col.metric, "all")
+                    - run_set.series(BASELINE_PLANNER, col.metric, "all")).dropna()  # fmt: skip
+            if len(diff) < 2:
+                continue
+            low, high = _paired_subject_interval(diff)
+            found.append("lower" if high < 0 else "higher" if low > 0 else "no clear difference")
+        counts = {v: found.count(v) for v in dict.fromkeys(found)}
+        out[label] = ", ".join(f"{v} on {n}" for v, n in counts.items()) + f" of {len(sets)} plants"
+    return out
 
 
 @dataclass(frozen=True)
@@ -362,7 +396,9 @@ def leaderboard_markdown(board: Leaderboard, settings: Mapping[str, Any] | None 
         " (its ratio row is absent: see each experiment's report).",
         "",
     ]
+    with_family = any(r.family for r in board.tasks)
     heads = ["planner", "success", *(c.title for c in COLUMNS), "plan time [ms]", "not OK"]
+    heads += ["executed tracking vs quintic across the plant family"] if with_family else []
     for r in board.tasks:
         lines += [f"## {r.task} (experiment {r.experiment_id}: {r.trials} trials of "
                   f"{r.subjects} subjects)", "", "| " + " | ".join(heads) + " |",
@@ -373,6 +409,7 @@ def leaderboard_markdown(board: Leaderboard, settings: Mapping[str, Any] | None 
             row = [p, f"{r.ok.get(p, 0)}/{r.runs[p]} ({_fmt(r.success(p), 3)} %)"]
             row += [_cell(r.cells.get((p, c.key))) for c in COLUMNS]
             row += [_fmt(r.plan_time_ms.get(p, math.nan)), r.failures.get(p, "")]
+            row += [r.family.get(p, "–")] if with_family else []
             lines.append("| " + " | ".join(row) + " |")
         lines.append("")
     lines += ["## Mean rank over tasks (by jerk score; 1 is best)", "",

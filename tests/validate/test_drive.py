@@ -22,6 +22,7 @@ from trajbench.validate.drive import (
     ROW_PREFIX,
     DriveSettings,
     parse_drive_options,
+    preset,
     settings_of_rows,
 )
 from trajbench.validate.drive_sweep import DrivePoint, format_table, grid_point, sweep_point
@@ -135,7 +136,7 @@ def test_validation_stores_the_drive_it_ran(tmp_path: Path) -> None:
     with ResultsStore(db) as store:
         note = build_content(store).execution[0].note
     assert "Drive of every execution: valve lag 50 ms" in note and "PID bandwidth 5 Hz" in note
-    validate_results(db, planners=["quintic"], render=False, progress=False)  # default drive
+    validate_results(db, planners=["quintic"], drive=preset("ideal"), render=False, progress=False)
     with ResultsStore(db) as store:
         note = build_content(store).execution[0].note
     assert "replayed with different drive settings (PID bandwidth 5..8 Hz" in note, note

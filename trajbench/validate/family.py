@@ -84,8 +84,9 @@ def plant_family(
             "valve_delay": base.valve_delay + float(rng.uniform(*spread.valve_delay)),
             "bandwidth": base.bandwidth * bw,
             **{f"bandwidth_j{j}": getattr(base, f"bandwidth_j{j}") * bw for j in range(1, 5)},
-            "feedforward": min(max(base.feedforward + float(rng.uniform(*spread.feedforward)),
-                                   0.0), 2.0),  # fmt: skip
+            "feedforward": float(
+                np.clip(base.feedforward + rng.uniform(*spread.feedforward), 0, 2)
+            ),
             "arm_mass": base.arm_mass * float(rng.uniform(*spread.arm_mass)),
             "sensor_noise": base.sensor_noise + float(rng.uniform(*spread.sensor_noise)),
             "noise_seed": float(rng.integers(0, 2**31 - 1)),

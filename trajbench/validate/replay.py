@@ -21,9 +21,9 @@ from trajbench.types import N_JOINTS, Trajectory
 from trajbench.validate.controller import (
     PIDGains,
     PneumaticController,
+    Reference,
     ServoController,
     control_period_for,
-    Reference,
     design_gains,
     feedforward_torque,
     inverse_dynamics,

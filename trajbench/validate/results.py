@@ -257,8 +257,12 @@ def _family(
     if not plants:
         return ()
     if source != "mujoco" or mode != "pneumatic":
-        raise InputError("a plant family varies the MuJoCo pneumatic drives: drop --plants, or"
-                         " validate on MuJoCo in pneumatic mode", field="plants", value=plants)  # fmt: skip
+        raise InputError(
+            "a plant family varies the MuJoCo pneumatic drives: drop --plants, or validate on"
+            " MuJoCo in pneumatic mode",
+            field="plants",
+            value=plants,
+        )
     base = drive if drive is not None else default_drive()
     return plant_family(base, plants, seed=FAMILY_SEED if seed is None else seed)
 
