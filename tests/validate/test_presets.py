@@ -127,6 +127,7 @@ def test_the_family_is_seeded_and_within_its_ranges() -> None:
     assert is_plant_source(plant_source(3)) and not is_plant_source("mujoco-servo")
 
 
+@pytest.mark.slow
 def test_claims_check_reports_the_familys_agreement(tmp_path: Path) -> None:
     db = build_fake_db(tmp_path, planners=("quintic", "ppo"), ppo_seeds=1,
                        ablation=False, execution=False, render=False, failure=False)  # fmt: skip

@@ -25,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -177,8 +178,8 @@ def bisect_bandwidths(
     for _ in range(steps):
         mid = np.exp(0.5 * (low + high))
         bw = [float(f"{b:.3g}") for b in mid]
-        settings = replace(base, bandwidth=bw[0], **{f"bandwidth_j{j + 1}": bw[j]
-                                                     for j in range(N_JOINTS)})  # fmt: skip
+        loops: dict[str, Any] = {f"bandwidth_j{j + 1}": bw[j] for j in range(N_JOINTS)}
+        settings = replace(base, bandwidth=bw[0], **loops)
         pct = np.nanmean(tracking_pct(settings, cases), axis=0)
         trace.append((tuple(bw), tuple(float(p) for p in pct)))
         if progress is not None:

@@ -202,15 +202,15 @@ def replay(
         if hold is not None and tau_model is not None and (share != 1.0 or plant is not m):
             # the integrator holds what the feed-forward lacks at the start (the arm at rest)
             integral = ((hold - share * tau_model[0]) / gains.ki).tolist()
-        controller: PneumaticController | ServoController = PneumaticController(
+        pneumatic = PneumaticController(
             model, ref, tau_ff, gains, mj_model=m, control_period=control_period,
             integral=integral, delay=round(design.valve_delay / control_period),
         )  # fmt: skip
         if design.sensor_noise:
             rng = np.random.default_rng(int(design.noise_seed))
-            controller.noise = rng.normal(0.0, design.sensor_noise,
-                                          (controller.updates, N_JOINTS)).tolist()  # fmt: skip
-        log = controller.run(plant, d)
+            pneumatic.noise = rng.normal(0.0, design.sensor_noise,
+                                          (pneumatic.updates, N_JOINTS)).tolist()  # fmt: skip
+        log = pneumatic.run(plant, d)
         sat = log.saturated
     else:
         log = ServoController(model, ref, tau_ff, mj_model=m).run(m, d)
