@@ -22,6 +22,7 @@ from trajbench.cli_support import (
     experiment_option,
     handle_errors,
     planner_opt_option,
+    plants_option,
     profile_option,
     progress_option,
     split_list,
@@ -119,8 +120,8 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         seeds: int, dt: float, fit: str, robot: str, patient: str | None, profile: str | None,
         ablation: bool, executor: str, workers: int, ray_address: str | None, resume: bool,
         out_dir: str, validate_with: str, mode: str, link: str | None, key_file: str | None,
-        drive_opts: tuple[str, ...], progress: bool, report: bool, formats: str, units: str,
-        planner_opts: tuple[str, ...]) -> None:  # fmt: skip
+        drive_opts: tuple[str, ...], plants: int, progress: bool, report: bool, formats: str,
+        units: str, planner_opts: tuple[str, ...]) -> None:  # fmt: skip
     """Plan every trial with every planner, score the plans and store the results."""
     from trajbench import registry
     from trajbench.executors import make_executor
@@ -137,6 +138,8 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         raise InputError("--validate link needs --link udp://HOST:PORT", field="link")
     figure_formats = parse_formats(formats)
     drive = _drive_settings(drive_opts, validate_with, mode)
+    if plants and validate_with != "mujoco":
+        raise InputError("--plants replays on MuJoCo: add --validate mujoco", field="plants")
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
     kwargs = parse_planner_options(planner_opts, selected)
@@ -176,6 +179,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
             key_file=key_file,
             progress=progress,
             drive=drive,
+            plants=plants,
         )
         click.echo(describe(summary), err=True)
         unvalidated = summary
@@ -347,12 +351,13 @@ def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
     show_default=True,
     help="Results folder (one experiment a task, leaderboard.md, leaderboard.csv).",
 )
+@plants_option
 @executor_options
 @progress_option
 @handle_errors
 def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, side: str | None,
           seeds: int, n_keypoints: int | None, profile: str | None, planner_opts: tuple[str, ...],
-          validate_with: str, out_dir: str, executor: str, workers: int,
+          validate_with: str, out_dir: str, plants: int, executor: str, workers: int,
           ray_address: str | None, resume: bool, progress: bool) -> None:  # fmt: skip
     """Run the task suite (every task, subject, arm and trial with every planner) and write the
     leaderboard. Trials the robot cannot do as recorded are kept as infeasible outcomes."""
@@ -371,8 +376,10 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
     config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment, n_keypoints)
     run_on = make_executor(executor, workers=workers, address=ray_address)
     validate = None if validate_with == "none" else validate_with
+    if plants and validate is None:
+        raise InputError("--plants replays on MuJoCo: add --validate mujoco", field="plants")
     outcome = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,
-                        validate=validate)  # fmt: skip
+                        validate=validate, plants=plants)  # fmt: skip
     experiments = outcome.experiments
     db = Path(out_dir) / "results.sqlite"
     md, csv = write_leaderboard(db, experiments, out_dir)
@@ -446,6 +453,7 @@ def validate(
     link: str | None,
     key_file: str | None,
     drive_opts: tuple[str, ...],
+    plants: int,
     render: bool,
     progress: bool,
     report: bool,
@@ -475,6 +483,7 @@ def validate(
         render=render,
         progress=progress,
         drive=drive,
+        plants=plants,
     )
     click.echo(describe(summary))
     click.echo(tracking_summary(db, summary, units))
