@@ -43,6 +43,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 from pymoo.algorithms.soo.nonconvex.pso import PSO
+from pymoo.core.callback import Callback
 from pymoo.core.problem import Problem
 from pymoo.optimize import minimize
 from scipy.interpolate import BSpline
@@ -54,6 +55,7 @@ from trajbench.planners.base import Planner, PlannerSettings, PlanOutput
 from trajbench.planners.feasibility import fixed_duration_speed_reason, range_of_motion_reason
 from trajbench.planners.grid import plan_sample_times
 from trajbench.settings import setting
+from trajbench.tasks import PROGRESS_INFO
 from trajbench.types import Keypoints, Limits, Status, Trajectory
 
 POP_SIZE = 24
@@ -113,6 +115,22 @@ def limit_penalty(spline: BSpline, times: NDArray, limits: Limits) -> float:
         limits.q_min - q.min(axis=0), 0.0
     )
     return float(np.sum(np.maximum(v - 1, 0) ** 2 + np.maximum(a - 1, 0) ** 2 + over**2))
+
+
+PSO_PROGRESS = "pso_best_cost"
+"""The progress series of a run: the swarm's best objective after each iteration (generation)."""
+
+
+class BestCost(Callback):
+    """The swarm's best objective after each iteration (its convergence curve)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.costs: list[float] = []
+
+    def notify(self, algorithm: Any) -> None:
+        """Record the best objective so far (pymoo calls it after every generation)."""
+        self.costs.append(float(np.min(algorithm.opt.get("F"))))
 
 
 class _TimingProblem(Problem):
@@ -224,8 +242,9 @@ class BSplinePSOPlanner(Planner):
         start = np.random.default_rng(seed).uniform(lo, hi, (self.pop_size, problem.n_var))
         start[0] = 1.0  # the human's timing
         algorithm = PSO(pop_size=self.pop_size, sampling=start)
+        best = BestCost()
         result = minimize(problem, algorithm, ("n_gen", self.n_generations), seed=seed,
-                          verbose=False)  # fmt: skip
+                          verbose=False, callback=best)  # fmt: skip
         if result.X is None:
             raise PlanFailure(Status.SOLVER_FAILED, "PSO returned no solution", {"seed": seed})
         x = np.asarray(result.X, dtype=float).ravel()
@@ -241,5 +260,6 @@ class BSplinePSOPlanner(Planner):
                 "objective": float(np.asarray(result.F).ravel()[0]),
                 "jerk_ratio_to_human_timing": jerk_ratio, "limit_penalty": penalty,
                 "keypoint_times": tau.tolist(), "interval_weights": x.tolist(),
-                "max_keypoint_error_at_passage": float(passage)}  # fmt: skip
+                "max_keypoint_error_at_passage": float(passage),
+                PROGRESS_INFO: [(PSO_PROGRESS, seed, "iteration", list(best.costs))]}  # fmt: skip
         return PlanOutput(traj, info)

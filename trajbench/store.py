@@ -9,7 +9,9 @@ Tables (full schema and meaning in ``docs/results.md``):
 - ``metric``: long form (run, source, joint, name, value); source is ``plan`` for the planned
   trajectory, ``mujoco``, ``mujoco-servo`` or ``link`` for an executed one;
 - ``trajectory``: the planned (or executed) joint angles as a float64 blob;
-- ``series``: other time series of a run (training curves, tracking errors).
+- ``series``: other time series of a run (tracking errors, ...);
+- ``progress``: a run's progress series, one a (name, seed): a PPO training's episode reward and
+  losses per update, a PSO's best cost per iteration.
 
 Every write is a transaction; a run and all its rows land together or not at all. The schema's
 version is in ``meta``; a file of an older version is migrated when opened, one of a newer version
@@ -41,9 +43,9 @@ if TYPE_CHECKING:
 RESULTS_FILE = "results.sqlite"
 """The results database's file name inside a results folder."""
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 """Version of the schema below; 1 lacked the run's keypoint tolerance and passage times, 2 the
-experiment's limits, 3 the trial's task."""
+experiment's limits, 3 the trial's task, 4 the progress series."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -115,6 +117,14 @@ CREATE TABLE IF NOT EXISTS series (
     data BLOB NOT NULL,
     PRIMARY KEY (run_id, source, name, joint)
 );
+CREATE TABLE IF NOT EXISTS progress (
+    run_id INTEGER NOT NULL REFERENCES run(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    step TEXT NOT NULL,
+    data BLOB NOT NULL,
+    PRIMARY KEY (run_id, name, seed)
+);
 CREATE INDEX IF NOT EXISTS metric_by_name ON metric (name, joint);
 CREATE INDEX IF NOT EXISTS run_by_experiment ON run (experiment_id, planner);
 """
@@ -131,6 +141,16 @@ MIGRATIONS: dict[int, str] = {
     """,
     3: """
     ALTER TABLE trial ADD COLUMN task TEXT NOT NULL DEFAULT '';
+    """,
+    4: """
+    CREATE TABLE IF NOT EXISTS progress (
+        run_id INTEGER NOT NULL REFERENCES run(id) ON DELETE CASCADE,
+        name TEXT NOT NULL,
+        seed INTEGER NOT NULL,
+        step TEXT NOT NULL,
+        data BLOB NOT NULL,
+        PRIMARY KEY (run_id, name, seed)
+    );
     """,
 }
 """SQL that brings a database of version N to version N + 1."""
@@ -436,6 +456,11 @@ class ResultsStore:
                 "INSERT INTO series VALUES (?, 'plan', ?, ?, ?, ?)",
                 [(run_id, n, j, float(s), _blob(np.asarray(v))) for n, j, s, v in record.series],
             )
+            c.executemany(
+                "INSERT INTO progress VALUES (?, ?, ?, ?, ?)",
+                [(run_id, n, int(seed), step, _blob(np.asarray(v, dtype=float)))
+                 for n, seed, step, v in record.progress],
+            )  # fmt: skip
             return run_id
 
     @staticmethod
@@ -674,6 +699,22 @@ class ResultsStore:
             (run_id, source),
         ).fetchall()
         return {(n, j): (float(s), _unblob(d)) for n, j, s, d in rows}
+
+    def progress(self, run_id: int) -> dict[str, tuple[str, dict[int, np.ndarray]]]:
+        """The progress series of a run: ``{name: (step, {seed: values (M,)})}``, seeds in
+        order; empty for a run without any (or a file older than schema version 5, read as it
+        is)."""
+        try:
+            rows = self.conn.execute(
+                "SELECT name, seed, step, data FROM progress WHERE run_id = ? ORDER BY name, seed",
+                (run_id,),
+            ).fetchall()
+        except sqlite3.OperationalError:  # a read-only file of an older schema: no such table
+            return {}
+        out: dict[str, tuple[str, dict[int, np.ndarray]]] = {}
+        for name, seed, step, data in rows:
+            out.setdefault(str(name), (str(step), {}))[1][int(seed)] = _unblob(data)
+        return out
 
     def newest_with_config(
         self, config: dict[str, Any], statuses: Sequence[str] | None = None

@@ -27,6 +27,14 @@ OPTIMUM_INFO = "jerk_cost_optimum"
 SeriesRow = tuple[str, str, float, NDArray[np.float64]]
 """A stored time series: (name, joint, step [s or episodes], values, shape (M,))."""
 
+ProgressRow = tuple[str, int, str, NDArray[np.float64]]
+"""A stored progress series: (name, seed, step unit (``update``, ``episode``, ``iteration``),
+values, shape (M,)): a PPO training's reward and losses, a PSO's best cost per iteration."""
+
+PROGRESS_INFO = "progress"
+"""The key of a plan's info under which a planner hands its progress series to the store: a
+sequence of :data:`ProgressRow` (taken out of the info, stored in the ``progress`` table)."""
+
 
 @dataclass(frozen=True)
 class TrialInput:
@@ -75,7 +83,8 @@ class RunRecord:
         metrics: metric rows of the planned trajectory.
         q: planned joint angles [rad], shape (N, 4), or None.
         dt: sample period of ``q`` [s].
-        series: extra time series (training curves, ...).
+        series: extra time series (tracking errors, ...).
+        progress: progress series (PPO training, PSO convergence), one a (name, seed).
         keypoint_tolerance: the largest keypoint error [rad] the planner allows, when known.
         passage_times: when the plan passes each keypoint [s], shape (K,), for a planner that
             retimes the motion; None when it keeps the keypoints' own times.
@@ -96,6 +105,7 @@ class RunRecord:
     series: tuple[SeriesRow, ...] = ()
     keypoint_tolerance: float | None = None
     passage_times: tuple[float, ...] | None = field(default=None)
+    progress: tuple[ProgressRow, ...] = ()
 
     def metric(self, name: str, joint: str = "all") -> float | None:
         """The value of one metric row, or None when the record has none."""

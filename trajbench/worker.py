@@ -14,7 +14,7 @@ from trajbench.errors import TrajbenchError
 from trajbench.interrupts import raise_if_pending
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.optimum import with_jerk_cost_ratios
-from trajbench.tasks import RunRecord, Task, task_rng
+from trajbench.tasks import PROGRESS_INFO, ProgressRow, RunRecord, Task, task_rng
 from trajbench.types import Status
 
 
@@ -47,6 +47,10 @@ def _plan_and_score(task: Task) -> RunRecord:
         (name, "all", 1.0, np.asarray(values, dtype=float))
         for name, values in info.pop("series", {}).items()
     )
+    progress: tuple[ProgressRow, ...] = tuple(
+        (str(name), int(seed), str(step), np.asarray(values, dtype=float).ravel())
+        for name, seed, step, values in info.pop(PROGRESS_INFO, ())
+    )
     traj = result.trajectory
     if traj is not None:
         metrics = tuple(
@@ -74,5 +78,6 @@ def _plan_and_score(task: Task) -> RunRecord:
         series=series,
         keypoint_tolerance=float(planner.keypoint_tolerance),
         passage_times=passage,
+        progress=progress,
     )
     return with_jerk_cost_ratios(record, task.trial.keypoints, task.limits)

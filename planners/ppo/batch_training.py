@@ -422,6 +422,7 @@ def _train_lockstep(
                 train_time_s=learner.seconds,
                 entropy=learner.monitor.entropy_history,
                 ent_coef=learner.monitor.ent_coef_history,
+                losses=learner.monitor.losses(),
             )
         )
     return runs

@@ -19,6 +19,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from trajbench.planners.ppo.config import PPOConfig
 
+LOSS_KEYS: dict[str, str] = {
+    "policy_loss": "train/policy_gradient_loss",
+    "value_loss": "train/value_loss",
+    "entropy_loss": "train/entropy_loss",
+}
+"""The losses kept per update: name -> stable-baselines3's logger key."""
+
 
 class EpisodeStepDecay:
     """Learning rate that decays by a factor every ``every`` episodes (picklable).
@@ -101,6 +108,8 @@ class TrainingMonitor(BaseCallback):
         self.episode_lengths: list[int] = []
         self.entropy_history: list[float] = []
         self.ent_coef_history: list[float] = []
+        self.loss_history: dict[str, list[float]] = {name: [] for name in LOSS_KEYS}
+        self._logged_updates = 0.0
 
     @classmethod
     def for_settings(
@@ -144,3 +153,21 @@ class TrainingMonitor(BaseCallback):
         model.ent_coef = coef
         self.entropy_history.append(entropy)
         self.ent_coef_history.append(coef)
+        self.record_update()
+
+    def record_update(self) -> None:
+        """Keep the losses of the latest PPO update from the model's logger (what ``PPO.train``
+        and the stacked update record), once per update: called after every rollout (the update
+        before it) and once when training ends (the last update)."""
+        model: Any = self.model
+        logged = getattr(getattr(model, "logger", None), "name_to_value", {})
+        updates = float(logged.get("train/n_updates", 0.0))
+        if updates > self._logged_updates and all(key in logged for key in LOSS_KEYS.values()):
+            for name, key in LOSS_KEYS.items():
+                self.loss_history[name].append(float(logged[key]))
+            self._logged_updates = updates
+
+    def losses(self) -> dict[str, list[float]]:
+        """Per loss name (:data:`LOSS_KEYS`), its value after each update, the last included."""
+        self.record_update()
+        return {name: list(values) for name, values in self.loss_history.items()}

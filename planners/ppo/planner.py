@@ -17,6 +17,7 @@ from trajbench.planners.ppo.config import PPOConfig
 from trajbench.planners.ppo.kinematics import ArmLengths
 from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.planners.ppo.training import TrainedPolicy
+from trajbench.tasks import PROGRESS_INFO
 from trajbench.types import Keypoints, Limits, PlanResult
 
 SEED_BOUND = 2**31 - 1
@@ -81,6 +82,7 @@ class PPOPlanner(Planner):
     def _output(self, trained: TrainedPolicy, seed: int) -> PlanOutput:
         """The plan of a trained policy (saved first when ``save_dir`` is set)."""
         info = trained.info()
+        info[PROGRESS_INFO] = trained.progress()
         if self.save_dir is not None:
             out_dir = self.save_dir / _folder_name(trained.keypoints.source or f"seed{seed}")
             trained.save(out_dir)

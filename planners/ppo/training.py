@@ -12,7 +12,7 @@ import contextlib
 import json
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,9 @@ from trajbench.planners.ppo.policy import StateDependentStdPolicy
 from trajbench.planners.ppo.reference import NormalisedReference, apply_action
 from trajbench.planners.ppo.reward import ACTION_DIM, RewardFactory
 from trajbench.types import Keypoints, Limits, Trajectory
+
+PPO_REWARD_PROGRESS = "ppo_episode_reward"
+"""The progress series of a PPO run's episode rewards (Fig. 8), one a seed."""
 
 MANIFEST = "trained.json"
 """File name of a saved policy's description inside its folder."""
@@ -72,6 +75,7 @@ class SeedRun:
         train_time_s: wall time of training [s].
         entropy: mean policy entropy after each rollout [nats].
         ent_coef: entropy coefficient after each rollout (eq. 5).
+        losses: per loss (policy, value, entropy), its mean over each update's minibatches.
     """
 
     seed: int
@@ -82,6 +86,7 @@ class SeedRun:
     train_time_s: float
     entropy: list[float]
     ent_coef: list[float]
+    losses: dict[str, list[float]] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """JSON-serialisable figures of the run (no model)."""
@@ -93,6 +98,7 @@ class SeedRun:
             "train_time_s": self.train_time_s,
             "entropy": self.entropy,
             "ent_coef": self.ent_coef,
+            "losses": self.losses,
         }
 
 
@@ -289,6 +295,7 @@ def train_seed(
         train_time_s=elapsed,
         entropy=monitor.entropy_history,
         ent_coef=monitor.ent_coef_history,
+        losses=monitor.losses(),
     )
 
 
@@ -353,6 +360,17 @@ class TrainedPolicy:
             "sampling": self.config.env.sampling,
             "loop": self.config.ppo.loop,
         }
+
+    def progress(self) -> list[tuple[str, int, str, list[float]]]:
+        """The progress series of every seed, for the store (:data:`~trajbench.tasks.ProgressRow`,
+        values as lists, so that the plan's info stays JSON): ``ppo_episode_reward`` per episode
+        and ``ppo_<loss>`` (:data:`~trajbench.planners.ppo.callbacks.LOSS_KEYS`) per update."""
+        rows: list[tuple[str, int, str, list[float]]] = []
+        for r in self.runs:
+            rows.append((PPO_REWARD_PROGRESS, r.seed, "episode", [float(v) for v in r.curve]))
+            rows += [(f"ppo_{name}", r.seed, "update", [float(v) for v in values])
+                     for name, values in r.losses.items() if values]  # fmt: skip
+        return rows
 
     def save(self, path: str | Path) -> Path:
         """Write the models (``seed_<n>.zip``) and ``trained.json`` into the folder ``path``."""
@@ -422,6 +440,7 @@ class TrainedPolicy:
                     train_time_s=float(s["train_time_s"]),
                     entropy=list(s["entropy"]),
                     ent_coef=list(s["ent_coef"]),
+                    losses={k: list(v) for k, v in s.get("losses", {}).items()},
                 )
             )
         return cls(keypoints, limits, config, arm, runs)

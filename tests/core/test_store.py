@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sqlite3
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,9 @@ from trajbench.robot import load_profile
 from trajbench.store import EXPORT_COLUMNS, SCHEMA_VERSION, ResultsStore, export_rows
 from trajbench.tasks import RunRecord
 
-EXPECTED_TABLES = {"meta", "experiment", "trial", "run", "metric", "trajectory", "series"}
+EXPECTED_TABLES = {
+    "meta", "experiment", "trial", "run", "metric", "trajectory", "series", "progress"
+}  # fmt: skip
 
 
 def _experiment(store: ResultsStore) -> int:
@@ -151,6 +154,36 @@ def test_version_2_file_is_migrated_and_its_limits_resolved_again(tmp_path: Path
         assert store.trials(eid)["task"].tolist() == []
         assert store.experiment(eid)["limits"] is None
         assert store.limits(eid).to_dict() == load_profile().limits.to_dict()
+
+
+def test_progress_series_round_trip_and_version_4_migration(tmp_path: Path) -> None:
+    """Progress series (one a name and seed) land with their run; a version-4 file (no progress
+    table) is migrated when opened for writing and read as it is, without one, when read-only."""
+    path = tmp_path / "v4.sqlite"
+    with ResultsStore(path) as store:
+        eid = _experiment(store)
+        old = store.add_run(eid, _record(), "2026-01-01T00:00:01+00:00")
+    conn = sqlite3.connect(path)
+    with conn:
+        conn.execute("DROP TABLE progress")
+        conn.execute("UPDATE meta SET value = '4' WHERE key = 'schema_version'")
+    conn.close()
+    with ResultsStore(path, readonly=True) as store:
+        assert store.progress(old) == {}, "an old file read as it is"
+    rows = (("ppo_value_loss", 3, "update", np.array([4.0, 2.0])),
+            ("ppo_value_loss", 4, "update", np.array([5.0, 1.0, 0.5])),
+            ("pso_best_cost", 0, "iteration", np.array([2.0, 1.5])))  # fmt: skip
+    with ResultsStore(path) as store:
+        version = store.conn.execute("SELECT value FROM meta WHERE key='schema_version'")
+        assert version.fetchone() == (str(SCHEMA_VERSION),)
+        new = store.add_run(eid, replace(_record(seed=1), progress=rows), "2026-01-01T00:00:02")
+        got = store.progress(new)
+        assert store.progress(old) == {}
+    assert set(got) == {"ppo_value_loss", "pso_best_cost"}
+    step, by_seed = got["ppo_value_loss"]
+    assert step == "update" and list(by_seed) == [3, 4]
+    assert np.array_equal(by_seed[4], [5.0, 1.0, 0.5])
+    assert got["pso_best_cost"][0] == "iteration"
 
 
 def test_newer_schema_is_refused_untouched(tmp_path: Path) -> None:

@@ -136,3 +136,18 @@ def test_bad_options_raise_input_error(kwargs, field) -> None:
     with pytest.raises(InputError) as err:
         BSplinePSOPlanner(**kwargs)
     assert err.value.field == f"bspline-pso.{field}"
+
+
+def test_convergence_is_handed_to_the_store(keypoints, limits) -> None:
+    """The swarm's best objective after each iteration: one value a generation, never rising,
+    ending at the objective of the plan."""
+    from trajbench.planners.bspline_pso import PSO_PROGRESS
+    from trajbench.tasks import PROGRESS_INFO
+
+    result = BSplinePSOPlanner(**FAST).plan(keypoints, limits, rng=np.random.default_rng(0))
+    assert result.ok, result.message
+    [(name, seed, step, costs)] = result.info[PROGRESS_INFO]
+    assert (name, step, seed) == (PSO_PROGRESS, "iteration", result.info["pso_seed"])
+    assert len(costs) == FAST["n_generations"]
+    assert np.all(np.diff(costs) <= 1e-12), "a global best never gets worse"
+    assert costs[-1] == pytest.approx(result.info["objective"])

@@ -26,6 +26,7 @@ from trajbench.planners.ppo import (
     train,
 )
 from trajbench.planners.ppo.callbacks import (
+    LOSS_KEYS,
     EpisodeStepDecay,
     adapted_entropy_coefficient,
 )
@@ -198,3 +199,23 @@ def test_short_version_of_the_longer_run(keypoints, profile_limits) -> None:
     assert len(trained.info()["training_curve"]) == 12
     errors = np.abs(trained.trajectory(DT).at(keypoints.t) - keypoints.q)
     assert errors.max() <= PPOConfig().reward.key_hit_tol
+
+
+@pytest.mark.parametrize("loop", ["batched", "stepwise"])
+def test_progress_series_per_seed(keypoints, profile_limits, loop) -> None:
+    """Every seed's episode rewards and its losses after each update, from either loop: as many
+    loss values as the model made updates, finite, and the rewards the training curve."""
+    trained = train(keypoints, profile_limits, config=_tiny(seeds=2, loop=loop), seed=3)
+    rows = {(name, seed): (step, values) for name, seed, step, values in trained.progress()}
+    assert {seed for _n, seed in rows} == {3, 4}
+    for run in trained.runs:
+        assert rows[("ppo_episode_reward", run.seed)] == ("episode", run.curve)
+        updates = {len(rows[(f"ppo_{n}", run.seed)][1]) for n in LOSS_KEYS}
+        assert len(updates) == 1, "one value of each loss an update"
+        n_updates = updates.pop()
+        assert n_updates == run.model._n_updates // TINY.n_epochs >= 1, "every update, once"
+        for name in LOSS_KEYS:
+            step, values = rows[(f"ppo_{name}", run.seed)]
+            assert step == "update" and np.isfinite(values).all()
+        assert rows[("ppo_value_loss", run.seed)][1] != rows[("ppo_policy_loss", run.seed)][1]
+    json.dumps(trained.progress())
