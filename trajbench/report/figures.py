@@ -35,18 +35,25 @@ from trajbench.plot import (
     Band,
     BandRow,
     KeypointBand,
+    Multiples,
+    ProgressPanel,
+    TrialPoints,
     band,
     band_grid,
+    band_multiples,
     derivative,
     fix_layout,
     image,
     paired_changes,
+    progress_bands,
     render,
     resample,
     reward_curves,
-    sd_bars,
+    significance_mark,
+    trial_points,
 )
 from trajbench.plot.bands import N_POINTS
+from trajbench.plot.figures import OFFSCALE
 from trajbench.report.data import JOINTS, ReportData
 from trajbench.report.formats import DEFAULT_FORMATS
 from trajbench.report.runset import MEAN_OF_JOINTS, RunSet
@@ -273,6 +280,7 @@ def _rows(
     *,
     with_recorded: bool,
     title: str = "",
+    draw_sd: bool = True,
 ) -> list[BandRow]:
     ylabel, scale = _units_label(quantity, units)
     reference = motions.recorded_band(quantity, trials) if with_recorded else None
@@ -283,35 +291,45 @@ def _rows(
         bands = {lab: b for lab in group if (b := motions.band_of(lab, quantity, trials))}
         if bands:
             rows.append(BandRow(bands, ylabel, scale, row_title, reference, RECORDED_LABEL, kp,
-                                order=list(bands)))  # fmt: skip
+                                order=list(bands), draw_sd=draw_sd))  # fmt: skip
     return rows
 
 
-def motion_figures(motions: Motions, run_set: RunSet, units: str) -> list[ReportFigure]:
-    """The pooled figures of angle, velocity, acceleration and jerk (paper Figs. 9-11)."""
+def motion_figures(
+    motions: Motions, run_set: RunSet, units: str, baseline: str | None = None
+) -> list[ReportFigure]:
+    """The pooled figures of angle, velocity, acceleration and jerk (paper Figs. 9-11), as
+    small multiples: per joint a row, per planner a panel, the baseline faint in each."""
     labels = list(run_set.labels)
     retimed = motions.retimed(labels)
     trials = list(run_set.trials)
     out: list[ReportFigure] = []
     own_row = (
-        f" Plans retimed to another duration ({', '.join(retimed)}) are in a row of their own"
-        " with their own scale, so that they do not flatten the others."
+        f" Plans retimed to another duration ({', '.join(retimed)}) are at the right of each"
+        " row with their own scale, so that they do not flatten the others."
         if retimed
         else ""
     )
     for fig_id, quantity, title, with_recorded in MOTION_FIGURES:
-        rows = _rows(motions, labels, retimed, quantity, trials, units, with_recorded=with_recorded)
-        if not rows:
+        bands = {lab: b for lab in labels if (b := motions.band_of(lab, quantity, trials))}
+        if not bands:
             out.append(AbsentFigure(fig_id, title, "no plan in the run set"))
             continue
-        recorded = " and of the recorded motion (black, dashed)" if with_recorded else ""
+        ylabel, scale = _units_label(quantity, units)
+        reference = motions.recorded_band(quantity, trials) if with_recorded else None
+        kp = motions.keypoint_band(trials) if quantity == "q" else None
+        recorded = "; the recorded motion's mean dashed black" if with_recorded else ""
         keypoints = "; black dots: the keypoints (mean)" if quantity == "q" else ""
+        base = baseline if baseline in bands else None
+        faint = f"; {base}'s mean and band drawn faintly in every other panel" if base else ""
         caption = (
-            f"Mean ± SD over the {len(trials)} trials of the run set of each planner's plan"
-            f"{recorded}, per joint, on normalised time t / T (legend: n trials, mean duration"
-            f" T̄){keypoints}.{own_row}"
+            f"Small multiples: per joint (row) and planner (panel), the mean (line) ± SD (band)"
+            f" over the {len(trials)} trials of the run set of the planner's plan on normalised"
+            f" time t / T (heading: n trials, mean duration T̄){faint}{recorded}{keypoints}."
+            f" The panels of a row share its y scale.{own_row}"
         )
-        fig = band_grid(rows)
+        fig = band_multiples(Multiples(bands, ylabel, scale, base, reference, RECORDED_LABEL, kp,
+                                       separate=retimed))  # fmt: skip
         out.append(drawn(fig_id, title, caption, fig))
     return out
 
@@ -327,8 +345,8 @@ def subject_figures(motions: Motions, run_set: RunSet, units: str) -> list[Repor
         rows = []
         for _fig_id, quantity, _title, with_recorded in MOTION_FIGURES:
             rows += _rows(motions, keep, (), quantity, trials, units,
-                          with_recorded=with_recorded,
-                          title=QUANTITIES[quantity].label)  # fmt: skip
+                          with_recorded=with_recorded, title=QUANTITIES[quantity].label,
+                          draw_sd=False)  # fmt: skip
         if not rows:
             continue
         left_out = (
@@ -336,8 +354,9 @@ def subject_figures(motions: Motions, run_set: RunSet, units: str) -> list[Repor
         )
         title = f"Subject {subject}"
         caption = (
-            f"{len(trials)} trials of {subject} in the run set: mean ± SD of angle, velocity,"
-            f" acceleration and jerk per planner and joint, on normalised time; recorded motion"
+            f"{len(trials)} trials of {subject} in the run set: the mean over them of angle,"
+            f" velocity, acceleration and jerk per planner and joint, on normalised time (means"
+            f" only: the pooled figures give each planner's band); recorded motion"
             f" dashed.{left_out}"
         )
         fig = band_grid(rows)
@@ -349,8 +368,25 @@ def _safe(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in text)
 
 
-def sd_figure(run_set: RunSet, units: str) -> ReportFigure:
-    """The Table 2/3 SDs as grouped bars (mean ± SD over the run set's trials)."""
+SIGNIFICANCE_NOTE = (
+    "* / ** / ***: the paired two-sided Wilcoxon signed-rank test against {baseline} on the run"
+    " set's trials, Holm-corrected p < 0.05 / 0.01 / 0.001 (the paired statistics tables); no"
+    " mark: not significant at 0.05."
+)
+"""The definition of the significance marks, in every caption that shows them."""
+
+
+def _marks(comparisons: Comparisons, label: str, metric: str) -> tuple[str, ...]:
+    """Per joint, the significance mark of a planner's paired test against the baseline."""
+    c = comparisons.get(label, metric)
+    if c is None:
+        return ("",) * len(JOINTS)
+    return tuple(significance_mark(c.joint(j).p_holm) for j in JOINTS)
+
+
+def sd_figure(run_set: RunSet, units: str, comparisons: Comparisons | None = None) -> ReportFigure:
+    """The Table 2/3 SDs as per-trial dot plots on linear axes: each trial's value, the mean ±
+    SD over the trials, and the paired test's significance mark against the baseline."""
     title = "Standard deviations per joint (paper Tables 2/3)"
     if not run_set.trials:
         return AbsentFigure("fig-sd", title, "no trial in the run set")
@@ -360,24 +396,32 @@ def sd_figure(run_set: RunSet, units: str) -> ReportFigure:
         scale = spec.display(units)[0]
         by_label = {}
         for label in run_set.labels:
-            stats = [run_set.stats(label, metric, j) for j in JOINTS]
-            by_label[label] = (np.array([s[0] for s in stats]) * scale,
-                               np.array([s[1] for s in stats]) * scale)  # fmt: skip
+            values = np.full((len(JOINTS), len(run_set.trials)), np.nan)
+            for j, joint in enumerate(JOINTS):
+                per_trial = run_set.series(label, metric, joint)
+                values[j, : len(per_trial)] = np.asarray(per_trial, dtype=float) * scale
+            marks = _marks(comparisons, label, metric) if comparisons else ("",) * len(JOINTS)
+            by_label[label] = TrialPoints(values, marks)
         panels[spec.labelled(units)] = by_label
-    fig = sd_bars(panels)
+    fig = trial_points(panels)
+    baseline = comparisons.baseline if comparisons else "the baseline"
     caption = (
-        "Mean ± SD over the trials of the run set of each planner's SD of angle, velocity,"
-        " acceleration and jerk, per joint (a log axis where bars differ by more than 30×)."
+        f"Each planner's SD of angle, velocity, acceleration and jerk per joint on linear axes:"
+        f" a dot per trial of the run set ({len(run_set.trials)} trials), the mean over them"
+        f" (bar) ± SD (whisker). A planner whose mean exceeds {OFFSCALE:g}× the panel's median"
+        f" is off the scale: an arrow at the top with its mean. "
+        + SIGNIFICANCE_NOTE.format(baseline=baseline)
     )
     return drawn("fig-sd", title, caption, fig)
 
 
 def change_figure(comparisons: Comparisons) -> ReportFigure:
-    """The paired % changes against the baseline with their intervals (a forest plot)."""
+    """The paired % changes against the baseline with their intervals (a forest plot), each
+    with its significance mark."""
     title = f"Paired change against {comparisons.baseline}"
     if not comparisons.by_key:
         return AbsentFigure("fig-change", title, f"no {comparisons.baseline} in the run set")
-    panels: dict[str, dict[str, list[tuple[str, float, float, float]]]] = {}
+    panels: dict[str, dict[str, list[tuple[str, float, float, float, str]]]] = {}
     for metric in SD_METRICS:
         by_label = {}
         for label in comparisons.run_set.labels:
@@ -386,16 +430,18 @@ def change_figure(comparisons: Comparisons) -> ReportFigure:
                 continue
             items = [*c.joints, *([c.mean] if c.mean else [])]
             by_label[label] = [
-                ("mean" if s.joint == MEAN_OF_JOINTS else f"J{s.joint}", s.mean, *s.ci)
+                ("mean" if s.joint == MEAN_OF_JOINTS else f"J{s.joint}", s.mean, *s.ci,
+                 significance_mark(s.p_value if s.joint == MEAN_OF_JOINTS else s.p_holm))
                 for s in items
-            ]
+            ]  # fmt: skip
         panels[CATALOGUE[metric].label] = by_label
     fig = paired_changes(panels, comparisons.baseline)
     caption = (
         f"Per planner and joint, the mean over the trials of the run set of the per-trial % change"
         f" against {comparisons.baseline} (marker) and its 95 % bootstrap interval (line); last"
-        " of each planner: the mean over the joints. Log-ratio axis: −50 % and +100 % lie"
-        " equally far from 0."
+        " of each planner: the mean over the joints (its mark from the one-sample test of the"
+        " per-trial means, uncorrected). Log-ratio axis: −50 % and +100 % lie equally far from"
+        " 0. " + SIGNIFICANCE_NOTE.format(baseline=comparisons.baseline)
     )
     return drawn("fig-change", title, caption, fig)
 
@@ -406,8 +452,10 @@ def reward_curves_by_label(store: ResultsStore, data: ReportData) -> dict[str, l
     out: dict[str, list[np.ndarray]] = {}
     for run in runs.itertuples():
         run_id: int = run.id  # type: ignore[assignment]
-        series = store.series(int(run_id), "plan")
-        curves = [v for (name, _j), (_s, v) in sorted(series.items()) if "reward" in name]
+        _step, by_seed = store.progress(int(run_id)).get(REWARD_PROGRESS, ("", {}))
+        curves = list(by_seed.values())
+        series = store.series(int(run_id), "plan") if not curves else {}
+        curves = curves or [v for (name, _j), (_s, v) in sorted(series.items()) if "reward" in name]
         if not curves:
             info: dict[str, Any] = run.info  # type: ignore[assignment]
             stored = info.get("training_curves") or {}
@@ -421,16 +469,58 @@ def reward_curves_by_label(store: ResultsStore, data: ReportData) -> dict[str, l
 
 
 def reward_figure(store: ResultsStore, data: ReportData) -> ReportFigure:
-    """PPO episode rewards against episode, every run thin and their mean bold (Fig. 8)."""
+    """PPO episode rewards against episode: per label a panel, every seed's curve thin, the mean
+    over seeds bold with a ± SD band across them (Fig. 8)."""
     title = "PPO training: episode reward (paper Fig. 8)"
     curves = reward_curves_by_label(store, data)
     if not curves:
         return AbsentFigure("fig-reward", title, "no PPO runs with a stored reward curve")
     caption = (
-        "Episode reward of every PPO training run (thin) and their mean over runs (bold), per"
-        " planner."
+        "Episode reward of every PPO training seed of every run (thin), their mean (bold) and"
+        " ± SD band across them, per planner (curves cut to the shortest)."
     )
     return drawn("fig-reward", title, caption, reward_curves(curves))
+
+
+REWARD_PROGRESS = "ppo_episode_reward"
+"""The progress series of a PPO seed's episode rewards."""
+
+PROGRESS_PANELS: tuple[tuple[str, str, str, bool], ...] = (
+    ("ppo_policy_loss", "PPO policy loss", "clipped-surrogate loss", False),
+    ("ppo_value_loss", "PPO value loss", "value loss", True),
+    ("ppo_entropy_loss", "PPO entropy loss", "entropy loss [nats]", False),
+    ("pso_best_cost", "PSO convergence", "best objective (jerk ratio + penalty)", True),
+)
+"""The progress figure's panels: stored series name, title, y label, log y axis."""
+
+
+def progress_figure(store: ResultsStore, data: ReportData, run_set: RunSet) -> ReportFigure:
+    """Training and optimisation progress from the stored progress series: PPO losses per
+    update and PSO's best cost per iteration, per label the mean with a ± SD band across seeds
+    (every seed of every run of the label in the run set)."""
+    title = "Progress: PPO losses per update, PSO convergence"
+    panels: dict[str, ProgressPanel] = {}
+    for name, panel_title, ylabel, log in PROGRESS_PANELS:
+        curves: dict[str, list[NDArray[np.float64]]] = {}
+        xlabel = ""
+        for (label, _trial), run_ids in run_set.run_ids.items():
+            for run_id in run_ids:
+                step, by_seed = store.progress(run_id).get(name, ("", {}))
+                xlabel = xlabel or step
+                curves.setdefault(label, []).extend(v for v in by_seed.values() if len(v))
+        curves = {lab: c for lab, c in curves.items() if c}
+        if curves:
+            panels[panel_title] = ProgressPanel(curves, ylabel, xlabel, log)
+    if not panels:
+        return AbsentFigure("fig-progress", title, "no progress series stored (no ppo or"
+                            " bspline-pso run in the run set)")  # fmt: skip
+    caption = (
+        "Per label, the mean (bold) over every seed of every run in the run set with a ± SD band"
+        " across them, and each seed's curve (thin): PPO's losses after each update (policy,"
+        " value, entropy; means over the update's minibatches) and PSO's best objective after"
+        " each iteration (log axis)."
+    )
+    return drawn("fig-progress", title, caption, progress_bands(panels))
 
 
 def executed_tracking_error(
@@ -457,7 +547,11 @@ def executed_tracking_error(
 
 
 def tracking_figures(
-    store: ResultsStore, exec_sets: Mapping[str, RunSet], retimed: Sequence[str], units: str
+    store: ResultsStore,
+    exec_sets: Mapping[str, RunSet],
+    retimed: Sequence[str],
+    units: str,
+    baseline: str | None = None,
 ) -> list[ReportFigure]:
     """Executed tracking error per source: bands over the source's run set (Figs. 14/15)."""
     title = "Executed tracking error (paper Figs. 14/15)"
@@ -476,27 +570,29 @@ def tracking_figures(
                 lengths.setdefault(label, {})[trial] = float(
                     np.mean([s * (len(err) - 1) for s, err in errors])
                 )
-        rows = []
-        for group, row_title in (([lab for lab in run_set.labels if lab not in retimed], ""),
-                                 (list(retimed), "retimed plans")):  # fmt: skip
-            bands = {
-                lab: b
-                for lab in group
-                if lab in by_label
-                and (b := band(list(by_label[lab].values()), list(lengths[lab].values())))
-            }
-            if bands:
-                rows.append(BandRow(bands, ylabel, scale, row_title, order=list(bands)))
-        if not rows:
+        bands = {
+            lab: b
+            for lab in run_set.labels
+            if lab in by_label
+            and (b := band(list(by_label[lab].values()), list(lengths[lab].values())))
+        }
+        if not bands:
             continue
         n = len(run_set.trials)
+        base = baseline if baseline in bands else None
+        faint = f"; {base}'s faintly in every other panel" if base else ""
         out.append(
             drawn(
                 f"fig-tracking-{source}",
                 f"{title}: {source}",
-                f"Executed minus planned joint angle on {source}, mean ± SD over the {n} trials"
-                " of this source's run set, per planner and joint, on normalised time.",
-                band_grid(rows),
+                f"Executed minus planned joint angle on {source}: per joint (row) and planner"
+                f" (panel) the mean ± SD over the {n} trials of this source's run set on"
+                f" normalised time{faint}; retimed plans at the right on their own scale.",
+                band_multiples(
+                    Multiples(
+                        bands, ylabel, scale, base, separate=[r for r in retimed if r in bands]
+                    )
+                ),
             )
         )
     if not out:
@@ -543,15 +639,17 @@ def build_figures(
     units: str,
 ) -> list[ReportFigure]:
     """Every figure of the report, in report order (absent ones with the reason)."""
-    out: list[ReportFigure] = [sd_figure(run_set, units), change_figure(comparisons)]
+    out: list[ReportFigure] = [sd_figure(run_set, units, comparisons), change_figure(comparisons)]
     motions = load_motions(store, data, run_set)
     if run_set.trials:
-        out += motion_figures(motions, run_set, units)
+        out += motion_figures(motions, run_set, units, comparisons.baseline)
         out += subject_figures(motions, run_set, units)
     else:
         out += [AbsentFigure(fid, title, "no trial in the run set")
                 for fid, _q, title, _r in MOTION_FIGURES]  # fmt: skip
     out.append(reward_figure(store, data))
-    out += tracking_figures(store, exec_sets, motions.retimed(list(run_set.labels)), units)
+    out.append(progress_figure(store, data, run_set))
+    out += tracking_figures(store, exec_sets, motions.retimed(list(run_set.labels)), units,
+                            comparisons.baseline)  # fmt: skip
     out += render_figures(results_dir)
     return out

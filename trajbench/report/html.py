@@ -178,7 +178,7 @@ def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS
         table_html(content.table4),
         "</section>",
         '<section id="training"><h2>PPO training (paper Fig. 8)</h2>',
-        _figures(content, ["fig-reward"], formats),
+        _figures(content, ["fig-reward", "fig-progress"], formats),
         "</section>",
         '<section id="validation"><h2>Executed motion (paper Figs. 14/15)</h2>',
         _figures(content, ["fig-tracking"], formats),
