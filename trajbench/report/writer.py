@@ -1,5 +1,5 @@
-"""``write_report``: the HTML report, its markdown summary and every figure's files (SVG by
-default; PDF and PNG on request) from a results database."""
+"""``write_report``: the HTML report, its markdown summary, every figure's files (SVG by
+default; PDF and PNG on request) and every table as CSV and LaTeX, from a results database."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from trajbench.report.figures import FigureImage
 from trajbench.report.formats import DEFAULT_FORMATS, FIGURE_FORMATS, parse_formats
 from trajbench.report.html import FIGURE_FOLDER, figure_files, render_html
 from trajbench.report.markdown import render_markdown
+from trajbench.report.table_files import write_tables
 from trajbench.report.tables import DEFAULT_UNITS
 from trajbench.store import ResultsStore
 
@@ -26,8 +27,8 @@ def write_report(
     units: str = DEFAULT_UNITS,
     formats: str | Sequence[str] = DEFAULT_FORMATS,
 ) -> Path:
-    """Write ``report.html`` (self-contained), ``report.md`` and ``figures/`` (each figure's
-    files in ``formats``) for one experiment.
+    """Write ``report.html`` (self-contained), ``report.md``, ``figures/`` (each figure's
+    files in ``formats``) and ``tables/`` (every table as CSV and LaTeX) for one experiment.
 
     A figure's file in a format not asked for, left by an earlier report in ``figures/``, is
     removed, so that the folder holds this report's files only.
@@ -64,4 +65,5 @@ def write_report(
     html_path = out / HTML_NAME
     html_path.write_text(render_html(content, chosen), encoding="utf-8")
     (out / MARKDOWN_NAME).write_text(render_markdown(content), encoding="utf-8")
+    write_tables(content, out)
     return html_path
