@@ -94,7 +94,7 @@ def test_every_planner_keeps_its_colour_and_a_plug_in_gets_its_own() -> None:
     assert planner_styles(["quintic", "acme-planner"])["acme-planner"] == plug_in
 
 
-def _svg(fig) -> str:  # noqa: ANN001 - a matplotlib figure
+def _svg(fig) -> str:
     return render(fig, "svg").decode()
 
 
@@ -138,8 +138,9 @@ def test_small_multiples_one_panel_per_planner_with_the_baseline_faint() -> None
             assert faint == (name != "quintic"), (name, j)
     main, side = fig.axes[0], fig.axes[1]
     means = [ln for ln in main.lines if (ln.get_gid() or "").startswith("mean-")]
-    assert [ln.get_color() for ln in means] == [styles[n].color for n in
-                                                ("quintic", "spline", "acme-planner")]
+    assert [ln.get_color() for ln in means] == [
+        styles[n].color for n in ("quintic", "spline", "acme-planner")
+    ]
     assert all(ln.get_alpha() in (None, 1.0) for ln in means)
     faint_lines = [ln for ln in main.lines if (ln.get_gid() or "").startswith("baseline-")]
     assert faint_lines and all(ln.get_alpha() < 0.5 for ln in faint_lines)

@@ -13,11 +13,13 @@ from numpy.testing import assert_allclose
 from trajbench.plot import (
     PLANNER_STYLES,
     BandRow,
+    ProgressPanel,
     band,
     band_grid,
     fix_layout,
     motion_bands,
     planner_style,
+    progress_bands,
     render,
     resample,
     sd_bars,
@@ -87,8 +89,9 @@ def test_tick_labels_are_plain_text() -> None:
     tiny = band([2e-5 * s, 3e-5 * s])
     assert tiny is not None
     grid = band_grid([BandRow({"quintic": tiny}, "jerk [rad/s³]")])
-    wide = np.array([1.0, 10.0, 100.0, 1000.0])  # a log axis (bars differ by more than 30x)
-    bars = sd_bars({"SD [deg]": {"quintic": (wide, np.ones(4)), "spline": (2 * wide, np.ones(4))}})
+    wide = np.array([1000.0, 100.0, 10.0, 1.0])  # a cost falling by decades: a log axis
+    bars = progress_bands({"cost": ProgressPanel({"bspline-pso": [wide, 2 * wide]}, "cost",
+                                                 "iteration", log=True)})  # fmt: skip
     for fig in (grid, bars):
         render(fix_layout(fig), "svg")
         texts = _texts(fig)
@@ -120,3 +123,11 @@ def test_a_figure_is_laid_out_once_then_drawn_once_a_file() -> None:
         render(fig, fmt)
     assert len(draws) == 3, "one draw a file"
     assert [ax.get_position().bounds for ax in fig.axes] == positions
+
+
+def test_bars_are_on_linear_axes() -> None:
+    """Bar length is the value: no log axis, however far apart the bars are."""
+    wide = np.array([1.0, 10.0, 100.0, 1000.0])
+    bars = sd_bars({"SD [deg]": {"quintic": (wide, np.ones(4)), "spline": (2 * wide, np.ones(4))}})
+    assert [ax.get_yscale() for ax in bars.axes] == ["linear"]
+    assert bars.axes[0].get_ylim()[0] == 0.0

@@ -230,6 +230,8 @@ def test_every_figure_is_drawn_from_a_full_database(content: ReportContent) -> N
         "fig-render",
     }
     for f in content.figures:
+        if f.id == "fig-progress":  # no progress series in this database: test_figure_content
+            continue
         assert isinstance(f, FigureImage)
         if f.id == "fig-render":  # a MuJoCo render is embedded as the PNG it is
             assert f.image_format == "png" and f.image[:8] == b"\x89PNG\r\n\x1a\n"
@@ -250,7 +252,7 @@ def test_absent_figures_say_why(tmp_path: Path) -> None:
     with ResultsStore(db) as store:
         sparse = build_content(store)
     absent = {f.id: f.reason for f in sparse.figures if isinstance(f, AbsentFigure)}
-    assert set(absent) == {"fig-reward", "fig-tracking", "fig-render"}
+    assert set(absent) == {"fig-reward", "fig-progress", "fig-tracking", "fig-render"}
     html = render_html(sparse)
     for fid in absent:
         assert f'id="{fid}-absent"' in html
