@@ -727,7 +727,9 @@ def paired_changes(
     return fig
 
 
-def _seed_band(curves: Sequence[NDArray[np.float64]]) -> tuple[NDArray, NDArray, NDArray]:
+def _seed_band(
+    curves: Sequence[NDArray[np.float64]],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """(x 1..n, mean, SD) over curves cut to their common length n (SD 0 for one curve)."""
     n = min(len(c) for c in curves)
     stack = np.stack([np.asarray(c[:n], dtype=float) for c in curves])
