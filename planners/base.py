@@ -62,6 +62,9 @@ class Planner(ABC):
 
     Class attributes a subclass sets:
         name: the registry name (without version).
+        description: one line for ``trajbench list planners`` when the registry entry has none
+            (a plug-in's: entry points carry no description); default: the docstring's first
+            line.
         min_keypoints: fewest keypoints the method can use.
         enforced_limits: the kinds in :data:`trajbench.checks.LIMIT_KINDS` the planner
             guarantees; the base class checks them and reports ``LIMIT_VIOLATION`` when one is
@@ -78,6 +81,7 @@ class Planner(ABC):
     """
 
     name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
     min_keypoints: ClassVar[int] = 2
     enforced_limits: ClassVar[tuple[str, ...]] = ("q",)
     keeps_duration: ClassVar[bool] = True

@@ -33,6 +33,7 @@ from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
 from trajbench.report.cli import check_command, formats_option, report_command
 from trajbench.ros.cli import COMMANDS as ros_commands
+from trajbench.testing_cli import check_planner_command
 from trajbench.validate.link.cli import robot as robot_command
 
 if TYPE_CHECKING:
@@ -581,7 +582,8 @@ def list_planners(settings_of: str | None) -> None:
     for spec in registry.specs(everything=True):
         extra = f"  [needs trajbench[{spec.extra}]]" if spec.extra else ""
         extra += "" if spec.in_all else "  (not in 'all')"
-        click.echo(f"{spec.name:<22} {spec.id:<25} {spec.description}{extra}")
+        extra += f"  [from {spec.distribution}]" if spec.distribution else ""
+        click.echo(f"{spec.name:<22} {spec.id:<25} {spec.summary()}{extra}")
 
 
 @list_.command(name="tasks")
@@ -630,6 +632,7 @@ def _settings_table(spec: Any) -> str:
 
 
 main.add_command(report_command)
+main.add_command(check_planner_command)
 main.add_command(check_command)
 main.add_command(data_command)
 data_command.add_command(feasibility_command)

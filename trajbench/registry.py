@@ -5,8 +5,10 @@ Modelled on Gymnasium's ``envs/registration.py``::
     register("quintic-v1", entry_point="trajbench.planners.quintic:QuinticPlanner")
     planner = make("quintic", dt=0.01)      # the newest version of "quintic"
 
-An id is ``NAME-vN``; a bare ``NAME`` means its newest version. Third-party packages register
-planners through the ``trajbench.planners`` entry-point group (``NAME-vN = "pkg.mod:Class"``).
+An id is ``NAME-vN`` (:data:`ID_RULE`); a bare ``NAME`` means its newest version. Third-party
+packages register planners through the ``trajbench.planners`` entry-point group
+(``NAME-vN = "pkg.mod:Class"``); an entry point whose name breaks the rule, or takes an id that is
+already registered, is refused with an error that names its distribution.
 """
 
 from __future__ import annotations
@@ -27,6 +29,12 @@ if TYPE_CHECKING:
 _ID_RE = re.compile(r"^(?P<name>[a-z0-9][a-z0-9_-]*?)-v(?P<version>\d+)$")
 ENTRY_POINT_GROUP = "trajbench.planners"
 
+ID_RULE = (
+    "a planner id is NAME-vN: NAME of lower-case letters, digits, '-' and '_' (starting with a "
+    "letter or digit), then '-v' and a version number, e.g. 'my-planner-v1'"
+)
+"""The planner id rule, as the error messages state it."""
+
 
 @dataclass(frozen=True)
 class PlannerSpec:
@@ -41,6 +49,8 @@ class PlannerSpec:
         in_all: part of ``--planners all`` (variants such as the PPO ablations are not).
         settings: ``"package.module:Class"`` of the planner's settings when they can be imported
             without the planner's own dependencies; None: the planner class's ``Settings``.
+        distribution: ``"NAME VERSION"`` of the package whose entry point registered it (None:
+            registered in code, e.g. built in).
     """
 
     id: str
@@ -50,6 +60,7 @@ class PlannerSpec:
     description: str = ""
     in_all: bool = True
     settings: str | None = None
+    distribution: str | None = None
 
     @property
     def name(self) -> str:
@@ -71,6 +82,18 @@ class PlannerSpec:
             self.entry_point, what=f"planner {self.id!r}", extra=self.extra
         )
         return planner_class
+
+    def summary(self) -> str:
+        """The one line ``trajbench list planners`` shows: :attr:`description`, else the
+        planner class's ``description`` (or its docstring's first line), imported now."""
+        if self.description:
+            return self.description
+        try:
+            planner_class = self.load()
+        except (InputError, ImportError) as exc:
+            return f"(cannot be imported: {exc})"
+        doc = (planner_class.__doc__ or "").strip().splitlines()
+        return planner_class.description or (doc[0] if doc else "")
 
     def settings_type(self) -> type[PlannerSettings]:
         """The planner's settings class (:attr:`settings`, else the class's ``Settings``).
@@ -98,13 +121,12 @@ def split_id(planner_id: str) -> tuple[str, int]:
     """Split ``NAME-vN`` into ``(NAME, N)``.
 
     Raises:
-        InputError: when the id has no ``-vN`` suffix.
+        InputError: when the id breaks :data:`ID_RULE`.
     """
     match = _ID_RE.match(planner_id)
     if not match:
-        raise InputError(
-            f"planner id {planner_id!r} must look like NAME-vN (e.g. 'quintic-v1')", field="id"
-        )
+        raise InputError(f"planner id {planner_id!r} is not valid: {ID_RULE}", field="id",
+                         value=planner_id)  # fmt: skip
     return match["name"], int(match["version"])
 
 
@@ -117,6 +139,7 @@ def register(
     description: str = "",
     in_all: bool = True,
     settings: str | None = None,
+    distribution: str | None = None,
 ) -> PlannerSpec:
     """Register a planner under a versioned id; re-registering an id replaces it.
 
@@ -128,25 +151,53 @@ def register(
         description: one line for ``trajbench list planners``.
         in_all: part of ``--planners all``.
         settings: ``"package.module:Class"`` of its settings, when importable on its own.
+        distribution: the package that registered it through an entry point.
     """
     split_id(id)
     if ":" not in entry_point:
         raise InputError(
             f"entry point {entry_point!r} must be 'module:Class'", field="entry_point", value=id
         )
-    spec = PlannerSpec(id, entry_point, dict(kwargs or {}), extra, description, in_all, settings)
+    spec = PlannerSpec(id, entry_point, dict(kwargs or {}), extra, description, in_all, settings,
+                       distribution)  # fmt: skip
     _REGISTRY[id] = spec
     return spec
 
 
+def _distribution(ep: metadata.EntryPoint) -> str:
+    """``"NAME VERSION"`` of the distribution that declares an entry point."""
+    dist = ep.dist
+    if dist is None:
+        return "an unknown distribution"
+    return f"{dist.metadata['Name'] or dist.name} {dist.version}"
+
+
 def _load_entry_points() -> None:
+    """Register the planners of the ``trajbench.planners`` entry-point group, once.
+
+    Raises:
+        InputError: an entry point whose name breaks :data:`ID_RULE`, whose value is not
+            ``module:Class``, or whose id is already registered (names the distribution).
+    """
     global _ENTRY_POINTS_LOADED
     if _ENTRY_POINTS_LOADED:
         return
-    _ENTRY_POINTS_LOADED = True
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name not in _REGISTRY:
-            register(ep.name, ep.value, description=f"third-party ({ep.value})")
+        where = (f"the {ENTRY_POINT_GROUP!r} entry point {ep.name} = {ep.value!r} of "
+                 f"{_distribution(ep)}")  # fmt: skip
+        if not _ID_RE.match(ep.name):
+            raise InputError(f"{where}: {ep.name!r} is not a valid id: {ID_RULE}",
+                             field="entry_point", value=ep.name)  # fmt: skip
+        if ep.name in _REGISTRY:
+            taken = _REGISTRY[ep.name].distribution or "trajbench itself"
+            raise InputError(f"{where}: id {ep.name!r} is already registered by {taken}; "
+                             "give the plug-in another name or version",
+                             field="entry_point", value=ep.name)  # fmt: skip
+        if ":" not in ep.value:
+            raise InputError(f"{where}: the value must be 'package.module:Class'",
+                             field="entry_point", value=ep.value)  # fmt: skip
+        register(ep.name, ep.value, distribution=_distribution(ep))
+    _ENTRY_POINTS_LOADED = True
 
 
 def specs(*, everything: bool = False) -> list[PlannerSpec]:

@@ -1,36 +1,33 @@
 """One contract over every registered planner (Gymnasium's test_envs.py, SB3's determinism test).
 
-Each planner, on reasonable keypoints: returns OK, a uniform-dt trajectory without NaN, passes
-every keypoint within its stated tolerance, respects the limits it claims, keeps the duration if it
-says so, and gives the same trajectory for the same seed. On hopeless input it returns a status
-instead of raising.
+The checks live in :mod:`trajbench.testing`, so that ``trajbench check-planner`` and a plug-in's
+own tests run the same ones. Each planner, on reasonable keypoints: returns OK, a uniform-dt
+trajectory without NaN, passes every keypoint within its stated tolerance, respects the limits it
+claims, keeps the duration if it says so, and gives the same trajectory for the same seed. On
+hopeless input it returns a status instead of raising.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from tests.helpers import drinking_like_keypoints
 from trajbench import registry
-from trajbench.checks import describe_limit_violations, keypoint_errors
 from trajbench.robot import load_profile
+from trajbench.testing import (
+    CONTRACT_CHECKS,
+    ContractCheck,
+    drinking_like_keypoints,
+    planner_factory,
+    run_check,
+)
 from trajbench.types import Keypoints, Status
 
-# Planner-specific constructor arguments that keep the contract test fast (a short real budget).
-FAST_KWARGS: dict[str, dict] = {"ppo": {"profile": "test"}, "bspline-pso": {"n_generations": 10}}
+# Planner-specific settings that keep the contract test fast (a short real budget).
+FAST_SETTINGS: dict[str, dict] = {"ppo": {"profile": "test"}, "bspline-pso": {"n_generations": 10}}
 
 SPECS = registry.specs()
 IDS = [s.id for s in SPECS]
-
-
-def make(spec: registry.PlannerSpec):
-    try:
-        return registry.make(spec.id, **FAST_KWARGS.get(spec.name, {}))
-    except ImportError as exc:  # an optional extra that is not installed
-        pytest.skip(f"{spec.id}: {exc}")
 
 
 @pytest.fixture(scope="module")
@@ -43,57 +40,16 @@ def keypoints() -> Keypoints:
     return drinking_like_keypoints()
 
 
+@pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=[c.name for c in CONTRACT_CHECKS])
 @pytest.mark.parametrize("spec", SPECS, ids=IDS)
-def test_plans_reasonable_keypoints(spec, keypoints, limits) -> None:
-    planner = make(spec)
-    result = planner.plan(keypoints, limits, rng=np.random.default_rng(0))
-    assert result.status is Status.OK, f"{spec.id}: {result.status.value}: {result.message}"
-    traj = result.trajectory
-    assert traj is not None
-    assert traj.dt == planner.dt
-    assert np.isfinite(traj.q).all(), f"{spec.id}: NaN in trajectory"
-    if planner.keeps_duration:
-        assert abs(traj.duration - keypoints.duration) <= planner.dt / 2 + 1e-9
-    err = keypoint_errors(traj, keypoints).max()
-    assert err <= planner.keypoint_tolerance + 1e-6, f"{spec.id}: keypoint error {err:.3g} rad"
-    broken = describe_limit_violations(traj, limits, planner.enforced_limits)
-    assert not broken, f"{spec.id}: {broken}"
-    assert result.plan_time_s > 0
-
-
-@pytest.mark.parametrize("spec", SPECS, ids=IDS)
-def test_same_seed_same_trajectory(spec, keypoints, limits) -> None:
-    planner = make(spec)
-    a = planner.plan(keypoints, limits, rng=np.random.default_rng(7))
-    b = make(spec).plan(keypoints, limits, rng=np.random.default_rng(7))
-    assert a.status == b.status
-    assert a.trajectory is not None and b.trajectory is not None
-    assert np.array_equal(a.trajectory.q, b.trajectory.q), f"{spec.id}: not deterministic"
-
-
-@pytest.mark.parametrize("spec", SPECS, ids=IDS)
-def test_hopeless_limits_give_a_status_not_an_exception(spec, keypoints, limits) -> None:
-    planner = make(spec)
-    tiny = replace(limits, v_max=limits.v_max * 1e-3, v_safe=limits.v_safe * 1e-3,
-                   a_max=limits.a_max * 1e-3, j_max=limits.j_max * 1e-3)  # fmt: skip
-    result = planner.plan(keypoints, tiny, rng=np.random.default_rng(0))
-    assert isinstance(result.status, Status)
-    if result.status is Status.OK:
-        # only a planner that claims no derivative limit may succeed here
-        assert not set(planner.enforced_limits) & {"qd", "qdd", "qddd"}, spec.id
-        assert planner.keeps_duration
-    else:
-        assert result.message, f"{spec.id}: a failure needs a message"
-
-
-@pytest.mark.parametrize("spec", SPECS, ids=IDS)
-def test_too_few_keypoints_is_a_status(spec, limits) -> None:
-    planner = make(spec)
-    kp = Keypoints(np.array([0.0, 1.0]), np.deg2rad([[-10, -20, 60, 0], [-20, -30, 90, -10.0]]))
-    result = planner.plan(kp, limits, rng=np.random.default_rng(0))
-    assert result.status in (Status.OK, Status.INVALID_INPUT), f"{spec.id}: {result.message}"
-    if result.status is Status.INVALID_INPUT:
-        assert str(planner.min_keypoints) in result.message
+def test_planner_contract(spec, check: ContractCheck, keypoints, limits) -> None:
+    """The checks of trajbench.testing (what `trajbench check-planner` runs) on every planner."""
+    try:
+        make = planner_factory(spec.id, **FAST_SETTINGS.get(spec.name, {}))
+    except ImportError as exc:  # an optional extra that is not installed
+        pytest.skip(f"{spec.id}: {exc}")
+    result = run_check(check, make, keypoints, limits)
+    assert result.passed, f"{spec.id}: {check.name}: {result.problems}"
 
 
 def test_retiming_planners_state_where_they_pass_the_keypoints(keypoints, limits) -> None:

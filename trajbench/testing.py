@@ -1,0 +1,279 @@
+"""The planner contract: the checks every registered planner is held to, runnable by anyone.
+
+The project's own test (``tests/planners/test_contract.py``) runs these checks over every
+registered planner; ``trajbench check-planner ID`` runs them on one installed planner and prints
+each check's pass or fail; a plug-in's own tests call :func:`assert_planner_contract` (or
+parametrise over :data:`CONTRACT_CHECKS` with :func:`run_check`). One implementation for all
+three, modelled on Gymnasium's ``env_checker`` and SB3's determinism test.
+
+Each check plans the synthetic drinking-like keypoints of :func:`drinking_like_keypoints` under
+the default robot profile's limits (:func:`trajbench.robot.load_profile`) with a fixed seed:
+
+- ``plans``: status OK, the planner's ``dt``, no NaN, the keypoints' duration when the planner
+  says it keeps it, every keypoint within ``keypoint_tolerance``, the limits it claims
+  (``enforced_limits``), a positive plan time;
+- ``deterministic``: two instances given the same seed plan the same samples;
+- ``hopeless-limits``: limits 1000 times too tight give a status (with a message), not an
+  exception, and only a planner that claims no derivative limit may still succeed;
+- ``too-few-keypoints``: two keypoints give OK or ``invalid_input`` naming ``min_keypoints``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from trajbench.checks import describe_limit_violations, keypoint_errors
+from trajbench.types import Keypoints, Limits, Status
+
+if TYPE_CHECKING:
+    from trajbench.planners.base import Planner
+
+DRINK_DURATION_S = 6.0
+"""Duration of the synthetic drinking-like keypoints [s] (UE-ADL trials last 5.5-7 s)."""
+
+CONTRACT_SEED = 0
+"""The seed of every contract check (``deterministic`` plans twice with seed 7)."""
+
+HOPELESS_SCALE = 1e-3
+"""Factor on every derivative limit in the ``hopeless-limits`` check."""
+
+PlannerFactory = Callable[[], "Planner"]
+"""A zero-argument callable that builds a fresh planner."""
+
+
+def drinking_like_keypoints(k: int = 20, duration: float = DRINK_DURATION_S) -> Keypoints:
+    """K keypoints of a smooth reach-drink-return motion inside the default range of motion.
+
+    Times are the 100 Hz samples nearest to K equidistant points, as the keypoint extractor gives.
+
+    Args:
+        k: number of keypoints.
+        duration: the motion's duration [s].
+
+    Returns:
+        Keypoints with t (K,) [s] and q (K, 4) [rad].
+    """
+    t = np.round(np.linspace(0.0, duration, k) * 100) / 100
+    s = t / duration
+    bump = np.sin(np.pi * s) ** 2  # out to the mouth and back
+    q = np.deg2rad(
+        np.stack(
+            [
+                -15 - 20 * bump + 5 * np.sin(2 * np.pi * s),  # shoulder horizontal ab/adduction
+                -20 - 25 * bump,  # shoulder flexion (UE-ADL sign)
+                70 + 45 * bump,  # elbow flexion
+                -5 - 30 * np.sin(np.pi * s) ** 4,  # forearm pronation
+            ],
+            axis=-1,
+        )
+    )
+    return Keypoints(t, q, source="synthetic/drinking")
+
+
+def _rng(seed: int = CONTRACT_SEED) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+def check_plans(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> list[str]:
+    """The ``plans`` check: what is wrong with a plan of reasonable keypoints ([] if nothing)."""
+    planner = make()
+    result = planner.plan(keypoints, limits, rng=_rng())
+    if result.status is not Status.OK:
+        return [f"status {result.status.value}: {result.message}"]
+    traj = result.trajectory
+    if traj is None:
+        return ["status ok without a trajectory"]
+    problems = []
+    if traj.dt != planner.dt:
+        problems.append(f"dt {traj.dt} differs from the planner's {planner.dt}")
+    if not np.isfinite(traj.q).all():
+        problems.append("NaN or inf in the trajectory")
+    if planner.keeps_duration and abs(traj.duration - keypoints.duration) > planner.dt / 2 + 1e-9:
+        problems.append(f"duration {traj.duration:.4f} s, keypoints' {keypoints.duration:.4f} s"
+                        " (the planner says keeps_duration)")  # fmt: skip
+    err = float(keypoint_errors(traj, keypoints).max())
+    if err > planner.keypoint_tolerance + 1e-6:
+        problems.append(f"keypoint error {err:.3g} rad > keypoint_tolerance "
+                        f"{planner.keypoint_tolerance:.3g} rad")  # fmt: skip
+    problems += describe_limit_violations(traj, limits, planner.enforced_limits)
+    if not result.plan_time_s > 0:
+        problems.append(f"plan time {result.plan_time_s} s is not positive")
+    return problems
+
+
+def check_deterministic(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> list[str]:
+    """The ``deterministic`` check: two fresh planners, seed 7, the same samples."""
+    a = make().plan(keypoints, limits, rng=_rng(7))
+    b = make().plan(keypoints, limits, rng=_rng(7))
+    if a.status != b.status:
+        return [f"statuses differ: {a.status.value} and {b.status.value}"]
+    if a.trajectory is None or b.trajectory is None:
+        return [f"no trajectory to compare (status {a.status.value}: {a.message})"]
+    if a.trajectory.q.shape != b.trajectory.q.shape or not np.array_equal(
+        a.trajectory.q, b.trajectory.q
+    ):
+        return ["the same seed gave different trajectories"]
+    return []
+
+
+def check_hopeless_limits(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> list[str]:
+    """The ``hopeless-limits`` check: derivative limits x :data:`HOPELESS_SCALE` give a status."""
+    planner = make()
+    s = HOPELESS_SCALE
+    tiny = replace(limits, v_max=limits.v_max * s, v_safe=limits.v_safe * s,
+                   a_max=limits.a_max * s, j_max=limits.j_max * s)  # fmt: skip
+    result = planner.plan(keypoints, tiny, rng=_rng())
+    if not isinstance(result.status, Status):
+        return [f"plan() returned status {result.status!r}, not a Status"]
+    if result.status is Status.OK:
+        claimed = sorted(set(planner.enforced_limits) & {"qd", "qdd", "qddd"})
+        problems = []
+        if claimed:
+            problems.append(f"ok under limits {1 / s:g} times too tight although it enforces "
+                            f"{', '.join(claimed)}")  # fmt: skip
+        if not planner.keeps_duration:
+            problems.append("ok under hopeless limits although it does not keep the duration")
+        return problems
+    return [] if result.message else [f"status {result.status.value} without a message"]
+
+
+def check_too_few_keypoints(
+    make: PlannerFactory, keypoints: Keypoints, limits: Limits
+) -> list[str]:
+    """The ``too-few-keypoints`` check: two keypoints give ok or ``invalid_input`` that names
+    ``min_keypoints`` (``keypoints`` is not used: the check makes its own two)."""
+    planner = make()
+    kp = Keypoints(np.array([0.0, 1.0]), np.deg2rad([[-10, -20, 60, 0], [-20, -30, 90, -10.0]]))
+    result = planner.plan(kp, limits, rng=_rng())
+    if result.status not in (Status.OK, Status.INVALID_INPUT):
+        return [f"status {result.status.value}: {result.message}"]
+    if result.status is Status.INVALID_INPUT and str(planner.min_keypoints) not in result.message:
+        return [f"invalid_input without naming min_keypoints={planner.min_keypoints}: "
+                f"{result.message}"]  # fmt: skip
+    return []
+
+
+@dataclass(frozen=True)
+class ContractCheck:
+    """One check of the planner contract.
+
+    Attributes:
+        name: short id (``plans``, ``deterministic``, ...).
+        doc: one line saying what it demands.
+        run: ``run(make, keypoints, limits) -> problems`` ([] when the planner passes).
+    """
+
+    name: str
+    doc: str
+    run: Callable[[PlannerFactory, Keypoints, Limits], list[str]]
+
+
+CONTRACT_CHECKS: tuple[ContractCheck, ...] = (
+    ContractCheck("plans", "reasonable keypoints: ok, its dt, finite, duration, keypoints within "
+                  "tolerance, its limits, a plan time", check_plans),
+    ContractCheck("deterministic", "the same seed gives the same trajectory", check_deterministic),
+    ContractCheck("hopeless-limits", "limits 1000x too tight give a status, not an exception",
+                  check_hopeless_limits),
+    ContractCheck("too-few-keypoints", "two keypoints: ok, or invalid_input naming "
+                  "min_keypoints", check_too_few_keypoints),
+)  # fmt: skip
+"""Every check of the planner contract, in the order they run."""
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The outcome of one contract check.
+
+    Attributes:
+        name: the check's name.
+        problems: what is wrong ([] when it passed).
+    """
+
+    name: str
+    problems: tuple[str, ...]
+
+    @property
+    def passed(self) -> bool:
+        """True when the check found nothing wrong."""
+        return not self.problems
+
+
+def run_check(
+    check: ContractCheck,
+    make: PlannerFactory,
+    keypoints: Keypoints | None = None,
+    limits: Limits | None = None,
+) -> CheckResult:
+    """Run one check; an exception the planner raises is a failure of the check, not a crash.
+
+    Args:
+        check: the check.
+        make: builds a fresh planner.
+        keypoints: the keypoints (default: :func:`drinking_like_keypoints`).
+        limits: the limits (default: the default robot profile's).
+    """
+    from trajbench.robot import load_profile
+
+    keypoints = drinking_like_keypoints() if keypoints is None else keypoints
+    limits = load_profile().limits if limits is None else limits
+    try:
+        problems = check.run(make, keypoints, limits)
+    except Exception as exc:  # a planner bug the base class did not catch (constructor, Settings)
+        problems = [f"raised {type(exc).__name__}: {exc}"]
+    return CheckResult(check.name, tuple(problems))
+
+
+def planner_factory(planner_id: str, **settings: Any) -> PlannerFactory:
+    """A factory of the registered planner ``planner_id`` with ``settings`` (checked now).
+
+    Raises:
+        UnknownPlannerError: no such planner.
+        InputError: a bad setting.
+        MissingDependencyError: its optional dependencies are not installed.
+    """
+    from trajbench import planner_options, registry
+
+    spec = registry.spec(planner_id)
+    resolved = planner_options.resolve(spec, overrides=settings)
+    planner_class = spec.load()
+    return lambda: planner_class(resolved)
+
+
+def check_planner(
+    planner: str | PlannerFactory, settings: Mapping[str, Any] | None = None
+) -> list[CheckResult]:
+    """Run every contract check on one planner.
+
+    Args:
+        planner: a registered id (``NAME-vN`` or ``NAME``), or a factory of planners.
+        settings: settings of a registered planner (e.g. ``{"n_generations": 10}``).
+
+    Returns:
+        One result a check, in the order of :data:`CONTRACT_CHECKS`.
+    """
+    if isinstance(planner, str):
+        make = planner_factory(planner, **dict(settings or {}))
+    else:
+        make = planner
+    return [run_check(check, make) for check in CONTRACT_CHECKS]
+
+
+def assert_planner_contract(
+    planner: str | PlannerFactory, settings: Mapping[str, Any] | None = None
+) -> None:
+    """Raise ``AssertionError`` listing every failed check (for a plug-in's own pytest).
+
+    Args:
+        planner: a registered id, or a factory of planners.
+        settings: settings of a registered planner.
+    """
+    failed = [r for r in check_planner(planner, settings) if not r.passed]
+    if failed:
+        raise AssertionError(
+            "planner contract broken: " + "; ".join(f"{r.name}: {', '.join(r.problems)}"
+                                                    for r in failed)  # fmt: skip
+        )
