@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -255,10 +256,7 @@ def check_planner(
     Returns:
         One result a check, in the order of :data:`CONTRACT_CHECKS`.
     """
-    if isinstance(planner, str):
-        make = planner_factory(planner, **dict(settings or {}))
-    else:
-        make = planner
+    make = planner_factory(planner, **dict(settings or {})) if isinstance(planner, str) else planner
     return [run_check(check, make) for check in CONTRACT_CHECKS]
 
 
@@ -273,7 +271,47 @@ def assert_planner_contract(
     """
     failed = [r for r in check_planner(planner, settings) if not r.passed]
     if failed:
-        raise AssertionError(
-            "planner contract broken: " + "; ".join(f"{r.name}: {', '.join(r.problems)}"
-                                                    for r in failed)  # fmt: skip
-        )
+        broken = "; ".join(f"{r.name}: {', '.join(r.problems)}" for r in failed)
+        raise AssertionError(f"planner contract broken: {broken}")
+
+
+def shadowed_install(site_packages: str | Path | None = None) -> str | None:
+    """Why the trajbench imported is not the one this environment installed, or None.
+
+    An editable install puts an import hook in site-packages (``__editable___trajbench_*_finder``,
+    named after the version only). When another environment's site-packages comes earlier on
+    ``sys.path`` (``PYTHONPATH``, a ``.pth`` line that reuses its packages), its hook module
+    shadows this environment's, and ``import trajbench`` silently loads the other checkout:
+    a plug-in would then be checked against code it will not run with.
+
+    Args:
+        site_packages: this environment's site-packages (default: the interpreter's purelib).
+
+    Returns:
+        A one-line warning naming both locations, or None when the imported package is the
+        installed one (or this environment has no trajbench installed of its own).
+    """
+    import json
+    import sysconfig
+    from importlib import metadata
+
+    import trajbench
+
+    folder = Path(site_packages or sysconfig.get_path("purelib"))
+    dists = [d for d in metadata.distributions(path=[str(folder)])
+             if (d.metadata["Name"] or "").lower() == "trajbench"]  # fmt: skip
+    if not dists:
+        return None
+    imported = Path(trajbench.__file__).resolve().parent
+    direct = json.loads(dists[0].read_text("direct_url.json") or "{}")
+    if direct.get("dir_info", {}).get("editable"):
+        source = Path(str(direct.get("url", "")).removeprefix("file://"))
+        expected, how = source / "trajbench", f"in editable mode from {source}"
+    else:
+        expected, how = folder / "trajbench", f"in {folder}"
+    if imported == expected.resolve():
+        return None
+    return (f"trajbench is imported from {imported}, but this environment installed it {how}: "
+            "another environment's site-packages comes first on sys.path (PYTHONPATH?) and its "
+            "editable-install import hook shadows this one; take it off the path, or install "
+            "with `pip install -e . --config-settings editable_mode=strict`")  # fmt: skip

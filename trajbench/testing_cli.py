@@ -4,6 +4,7 @@ installed planner, each check's pass or fail printed (registered in ``trajbench.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import click
 
@@ -22,15 +23,20 @@ def check_planner_command(planner_id: str, planner_opts: tuple[str, ...]) -> Non
     robot profile's limits with a fixed seed; exit 1 when a check fails, 2 for an unknown
     planner or a bad setting.
     """
+    import trajbench
     from trajbench import registry
     from trajbench.planner_options import parse_planner_options
-    from trajbench.testing import CONTRACT_CHECKS, planner_factory, run_check
+    from trajbench.testing import CONTRACT_CHECKS, planner_factory, run_check, shadowed_install
 
     spec = registry.spec(planner_id)
     settings = parse_planner_options(planner_opts, [spec.id]).get(spec.name, {})
     make = planner_factory(spec.id, **settings)
     origin = f"from {spec.distribution}" if spec.distribution else "built in"
-    click.echo(f"{spec.id} ({spec.entry_point}, {origin})")
+    click.echo(f"{spec.id} ({spec.entry_point}, {origin}); trajbench {trajbench.__version__} "
+               f"from {Path(trajbench.__file__).parent}")  # fmt: skip
+    warning = shadowed_install()
+    if warning:
+        click.echo(f"warning: {warning}", err=True)
     width = max(len(c.name) for c in CONTRACT_CHECKS)
     failed = 0
     for check in CONTRACT_CHECKS:
