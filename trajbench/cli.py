@@ -32,6 +32,7 @@ from trajbench.data.feasibility_cli import feasibility as feasibility_command
 from trajbench.data.markers.cli import data as data_command
 from trajbench.errors import InputError
 from trajbench.report.cli import check_command, formats_option, report_command
+from trajbench.report.explorer_cli import explore_command
 from trajbench.ros.cli import COMMANDS as ros_commands
 from trajbench.testing_cli import check_planner_command
 from trajbench.validate.link.cli import robot as robot_command
@@ -633,6 +634,7 @@ def _settings_table(spec: Any) -> str:
 
 main.add_command(report_command)
 main.add_command(check_planner_command)
+main.add_command(explore_command)
 main.add_command(check_command)
 main.add_command(data_command)
 data_command.add_command(feasibility_command)

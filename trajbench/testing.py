@@ -148,7 +148,8 @@ def check_too_few_keypoints(
     """The ``too-few-keypoints`` check: two keypoints give ok or ``invalid_input`` that names
     ``min_keypoints`` (``keypoints`` is not used: the check makes its own two)."""
     planner = make()
-    kp = Keypoints(np.array([0.0, 1.0]), np.deg2rad([[-10, -20, 60, 0], [-20, -30, 90, -10.0]]))
+    q = np.deg2rad(np.array([[-10.0, -20.0, 60.0, 0.0], [-20.0, -30.0, 90.0, -10.0]]))
+    kp = Keypoints(np.array([0.0, 1.0]), q)
     result = planner.plan(kp, limits, rng=_rng())
     if result.status not in (Status.OK, Status.INVALID_INPUT):
         return [f"status {result.status.value}: {result.message}"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -124,7 +125,7 @@ def test_check_planner_fails_a_broken_plug_in_and_names_what_broke(tmp_path: Pat
     assert result.returncode == 1, result.stdout + result.stderr
     out = result.stdout
     assert "FAIL  deterministic" in out and "the same seed gave different trajectories" in out
-    assert "FAIL  plans" in out and "keypoint 0 missed by" in out
+    assert "FAIL  plans" in out and re.search(r"keypoint \d+ missed by", out), "noise: any one"
     assert "PASS  hopeless-limits" in out, "a limit_violation status is a status"
     assert "from noisy-plugin 1.0" in out and "1 of 4 checks passed" in out
 

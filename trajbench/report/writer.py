@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from trajbench.report.content import build_content
+from trajbench.report.explorer import write_explorer
 from trajbench.report.figures import FigureImage
 from trajbench.report.formats import DEFAULT_FORMATS, FIGURE_FORMATS, parse_formats
 from trajbench.report.html import FIGURE_FOLDER, figure_files, render_html
@@ -26,8 +27,9 @@ def write_report(
     units: str = DEFAULT_UNITS,
     formats: str | Sequence[str] = DEFAULT_FORMATS,
 ) -> Path:
-    """Write ``report.html`` (self-contained), ``report.md`` and ``figures/`` (each figure's
-    files in ``formats``) for one experiment.
+    """Write ``report.html`` (self-contained), ``report.md``, ``figures/`` (each figure's
+    files in ``formats``) and ``explorer.html`` (:mod:`trajbench.report.explorer`) for one
+    experiment.
 
     A figure's file in a format not asked for, left by an earlier report in ``figures/``, is
     removed, so that the folder holds this report's files only.
@@ -64,4 +66,5 @@ def write_report(
     html_path = out / HTML_NAME
     html_path.write_text(render_html(content, chosen), encoding="utf-8")
     (out / MARKDOWN_NAME).write_text(render_markdown(content), encoding="utf-8")
+    write_explorer(db, out, experiment_id)  # explorer.html, the interactive page
     return html_path
