@@ -4,6 +4,7 @@ failures and the mean rank over tasks."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -126,3 +127,23 @@ def test_the_leaderboard_checks_the_claims_and_the_learning_per_task(
     frame = pd.read_csv(out / "leaderboard.csv")
     learned = frame[frame["figure"] == "learning_change_pct:R1:plan:std_jerk"]
     assert len(learned) == 1 and learned["n"].item() == 5
+
+
+def test_a_suite_replayed_on_a_plant_family_says_where_tracking_holds(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "f"
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL003",
+            "--side", "R", "--planners", "quintic,spline", "--tasks", "drinking", "--validate",
+            "mujoco", "--plants", "2", "--out", str(out), "--no-progress"]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    with ResultsStore(out / "results.sqlite") as store:
+        (eid,) = store.experiments()["id"].astype(int)
+    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
+    family = board.tasks[0].family
+    assert set(family) == {"spline"}, "quintic is the reference of the comparison"
+    counts = re.findall(r"(lower|higher|no clear difference) on (\d)", family["spline"])
+    assert family["spline"].endswith(" of 2 plants") and sum(int(n) for _, n in counts) == 2
+    md = (out / "leaderboard.md").read_text(encoding="utf-8")
+    assert "executed tracking vs quintic across the plant family" in md
