@@ -4,7 +4,7 @@ One entry a metric name. Scoring (:mod:`trajbench.metrics.score`), the store, th
 regression gate, the report's tables and the run summary all read their names, units, labels and
 tolerances from here; :class:`MetricRow`, the one row type of a metric value, refuses a name that
 is not in it. Equations: ``docs/metrics.md`` (plan metrics), ``docs/validation.md`` (``exec_*``)
-and ``docs/link.md`` (``link_*``).
+and ``docs/link.md`` (``link_*``, ``myo_*`` in ``docs/validation.md`` §9).
 
 Metrics are stored in SI units with angles in radians. ``angle_power`` says how a value converts
 to degrees: it is multiplied by ``(180 / pi) ** angle_power`` (1 for rad, rad/s, ...; 2 for the
@@ -27,9 +27,13 @@ DIRECTIONS: tuple[str, ...] = (LOWER, HIGHER, NONE)
 
 ROWS: tuple[str, ...] = ("joints", "all", "joints+all")
 """Which rows a metric has: per joint, one ``all`` row, or both."""
-SOURCES: tuple[str, ...] = ("plan", "execution", "link")
-"""What a metric measures: the planned trajectory, an executed motion (MuJoCo or the link), or
-the link itself."""
+SOURCES: tuple[str, ...] = ("plan", "execution", "link", "musculoskeletal")
+"""What a metric measures: the planned trajectory, an executed motion (MuJoCo or the link), the
+link itself, or what the plan does to the arm's muscles and joints (the myoArm replay)."""
+
+KINEMATIC_SOURCES: tuple[str, ...] = ("myoarm",)
+"""Stored sources that replay the plan itself rather than execute it (no executed motion, no
+tracking error): the musculoskeletal replay on myoArm."""
 
 JOINT_LABELS: tuple[str, ...] = (*(str(j + 1) for j in range(N_JOINTS)), "all")
 """Joint labels of metric rows: ``"1".."4"`` (J1..J4) and ``"all"``."""
@@ -277,6 +281,60 @@ _EXECUTION += tuple(
     for key, unit, label, what in _DRIVE_SETTINGS
 )  # fmt: skip
 
+MYO_ELBOW_FLEXORS: tuple[str, ...] = ("BIClong", "BICshort", "BRA", "BRD")
+"""myoArm's elbow flexors: biceps (long, short head), brachialis, brachioradialis."""
+MYO_SHOULDER_MUSCLES: tuple[str, ...] = (
+    "DELT1", "DELT2", "DELT3", "PECM1", "PECM2", "LAT2", "TMAJ", "SUBSC", "INFSP", "SUPSP",
+)  # fmt: skip
+"""myoArm's main shoulder muscles: the deltoid's three heads, pectoralis major (clavicular,
+sternal), latissimus dorsi (middle part), teres major and three rotator-cuff muscles."""
+MYO_MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
+    "elbow_flexors": MYO_ELBOW_FLEXORS,
+    "shoulder": MYO_SHOULDER_MUSCLES,
+}
+"""The muscle groups the musculoskeletal replay summarises (``myo_*_GROUP`` metrics)."""
+
+_MYO_VEL = (0.05, 1e-4, LOWER)  # [m/s]: a slower stretch is gentler (spasticity is
+# a velocity-dependent resistance to stretch)
+
+
+def _myo(name: str, unit: str, tol: tuple[float, float, str], label: str, rows: str,
+         all_row: str, note: str = "") -> MetricSpec:  # fmt: skip
+    return _spec(name, unit, tol, label, source="musculoskeletal", rows=rows, all_row=all_row,
+                 note=note)  # fmt: skip
+
+
+_MYOARM: tuple[MetricSpec, ...] = (
+    *(_myo(f"myo_peak_stretch_vel_{g}", "m/s", _MYO_VEL, f"peak stretch velocity, {w}", "all",
+           f"the largest lengthening velocity of any of {', '.join(MYO_MUSCLE_GROUPS[g])}",
+           "Stretch velocity: the rate of lengthening of a muscle-tendon unit on myoArm (its"
+           " shortening counts as 0); spastic muscles resist fast stretch.")
+      for g, w in (("elbow_flexors", "elbow flexors"), ("shoulder", "shoulder muscles"))),
+    *(_myo(f"myo_rms_stretch_vel_{g}", "m/s", _MYO_VEL, f"RMS stretch velocity, {w}", "all",
+           "RMS over the group's muscles of each muscle's RMS lengthening velocity")
+      for g, w in (("elbow_flexors", "elbow flexors"), ("shoulder", "shoulder muscles"))),
+    *(m for muscle in (*MYO_ELBOW_FLEXORS, *MYO_SHOULDER_MUSCLES) for m in (
+        _myo(f"myo_peak_stretch_vel_{muscle}", "m/s", _MYO_VEL, f"{muscle} peak stretch velocity",
+             "all", "the largest lengthening velocity over the motion"),
+        _myo(f"myo_rms_stretch_vel_{muscle}", "m/s", _MYO_VEL, f"{muscle} RMS stretch velocity",
+             "all", "RMS over the motion of the lengthening velocity (shortening as 0)"),
+        _myo(f"myo_max_length_{muscle}", "m", (0.01, 1e-4, NONE), f"{muscle} longest length",
+             "all", "the muscle-tendon unit's largest length over the motion"),
+    )),
+    _myo("myo_peak_torque", "N m", (0.05, 1e-3, LOWER), "peak human joint torque", "joints", "",
+         "Human joint torque: inverse dynamics of the arm on myoArm about the plan's joints (what"
+         " the muscles and the robot together must supply)."),
+    _myo("myo_rms_torque", "N m", (0.05, 1e-3, LOWER), "RMS human joint torque", "joints", ""),
+    _myo("myo_uncomfortable_time", "s", (0.0, 5e-3, LOWER), "time beyond comfortable range",
+         "joints+all", "time with any joint beyond its comfortable range",
+         "Comfortable ranges: upper-arm elevation up to 60 deg (ISO 11226), elbow flexion"
+         " 60-100 deg (RULA), forearm rotation within +-45 deg; J1 has none."),
+    _myo("myo_outside_range_time", "s", (0.0, 5e-3, LOWER), "time outside myoArm's ranges",
+         "joints+all", "the longest time any mapped joint spent outside myoArm's range"),
+    _myo("myo_ok", "1", (0.0, 0.01, HIGHER), "inside myoArm's ranges", "all",
+         "1 when every mapped posture is inside myoArm's joint ranges"),
+)  # fmt: skip
+
 _LINK_TIMING = (1.0, 1.0, LOWER)  # [ms]: real-time figures vary with the machine's load
 _LINK_COUNT = (0.0, 0.5, LOWER)
 _LINK: tuple[MetricSpec, ...] = tuple(
@@ -344,7 +402,7 @@ QUANTITIES: dict[str, Quantity] = {
 """Quantities of a motion the figures plot, by name (derivatives of the joint angles in order)."""
 
 
-CATALOGUE: dict[str, MetricSpec] = {m.name: m for m in (*_PLAN, *_EXECUTION, *_LINK)}
+CATALOGUE: dict[str, MetricSpec] = {m.name: m for m in (*_PLAN, *_EXECUTION, *_LINK, *_MYOARM)}
 """Every stored metric by name, plan metrics first in report order."""
 
 PLAN_METRICS: tuple[str, ...] = tuple(m.name for m in _PLAN)

@@ -97,10 +97,11 @@ def main() -> None:
 @click.option(
     "--validate",
     "validate_with",
-    type=click.Choice(["none", "mujoco", "link"]),
+    type=click.Choice(["none", "mujoco", "link", "myoarm"]),
     default="none",
     show_default=True,
-    help="Execute every plan on the MuJoCo model or over the robot link (--link).",
+    help="Execute every plan on the MuJoCo model or over the robot link (--link), or replay it"
+    " on the musculoskeletal myoArm (muscle stretch, joint torques; trajbench[myo]).",
 )
 @execution_options
 @progress_option
@@ -334,10 +335,11 @@ def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
 @click.option(
     "--validate",
     "validate_with",
-    type=click.Choice(["none", "mujoco"]),
+    type=click.Choice(["none", "mujoco", "myoarm"]),
     default="none",
     show_default=True,
-    help="Replay every plan on the MuJoCo model (the leaderboard's executed tracking error).",
+    help="Replay every plan on the MuJoCo model (the leaderboard's executed tracking error) or"
+    " on myoArm (its muscle stretch velocity; trajbench[myo]).",
 )
 @click.option(
     "--out",
@@ -429,6 +431,12 @@ def sweep(config_file: str, out_dir: str, executor: str, workers: int, ray_addre
     show_default=True,
     help="Render the arm at the keypoints (MuJoCo).",
 )
+@click.option(
+    "--myoarm",
+    is_flag=True,
+    default=False,
+    help="Replay the plans on the musculoskeletal myoArm instead (trajbench[myo]).",
+)
 @progress_option
 @click.option(
     "--report/--no-report",
@@ -447,6 +455,7 @@ def validate(
     key_file: str | None,
     drive_opts: tuple[str, ...],
     render: bool,
+    myoarm: bool,
     progress: bool,
     report: bool,
     units: str,
@@ -459,14 +468,17 @@ def validate(
     from trajbench.metrics.catalogue import check_units
 
     check_units(units)
-    drive = _drive_settings(drive_opts, "link" if link else "mujoco", mode)
+    source = "myoarm" if myoarm else "link" if link else "mujoco"
+    if myoarm and link:
+        raise InputError("--myoarm replays on the model: drop --link", field="link", value=link)
+    drive = _drive_settings(drive_opts, source, mode)
     from trajbench.store import results_db
     from trajbench.validate.results import describe, tracking_summary, validate_results
 
     db = results_db(results)
     summary = validate_results(
         db,
-        source="link" if link else "mujoco",
+        source=source,
         experiment_id=experiment,
         planners=split_list(planners),
         mode=mode,
@@ -477,7 +489,7 @@ def validate(
         drive=drive,
     )
     click.echo(describe(summary))
-    click.echo(tracking_summary(db, summary, units))
+    click.echo(tracking_summary(db, summary, units))  # per planner: mujoco/link or myoarm figures
     if report:
         from trajbench.report import write_report
 

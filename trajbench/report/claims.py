@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajbench.errors import InputError
-from trajbench.metrics.catalogue import CATALOGUE
+from trajbench.metrics.catalogue import CATALOGUE, KINEMATIC_SOURCES
 from trajbench.planners.ppo.settings import PPOSettings
 from trajbench.report.data import BASELINE_PLANNER, JOINTS, PAPER_PLANNER
 from trajbench.report.paper import (
@@ -133,7 +133,7 @@ def reading_sets(plan: RunSet, executed: Mapping[str, RunSet]) -> list[ReadingSe
     """Every reading on every source it applies to: R1 on ``plan``; R2 and R3 on each executed
     source (``mujoco`` when none was stored, with no run set: not measured)."""
     sources = [s for s in EXECUTED_SOURCES if s in executed]
-    sources += sorted(s for s in executed if s not in EXECUTED_SOURCES)
+    sources += sorted(s for s in executed if s not in (*EXECUTED_SOURCES, *KINEMATIC_SOURCES))
     out = [ReadingSet(READINGS[0], PLAN_SOURCE, plan)]
     for reading in READINGS[1:]:
         if not sources:

@@ -718,7 +718,8 @@ def execution_tables(exec_sets: Mapping[str, RunSet], units: str = DEFAULT_UNITS
                 id=f"table-exec-{source}",
             )
         )
-    return tables
+    # a source that replays the plan itself (myoarm) has no tracking error: no empty table
+    return [t for t in tables if t.rows or not t.id.startswith("table-exec-tracking-")]
 
 
 def key_value_table(title: str, items: Sequence[tuple[str, str]], table_id: str) -> Table:

@@ -27,7 +27,7 @@ from trajbench.types import Trajectory
 from trajbench.validate.drive import DriveSettings
 
 RENDER_FILE = "render_keypoints.png"
-SOURCES = ("mujoco", "link")
+SOURCES = ("mujoco", "link", "myoarm")
 
 
 @dataclass(frozen=True)
@@ -86,9 +86,11 @@ def check_drive_use(drive: DriveSettings | None, *, source: str, mode: str) -> N
     if drive is None:
         return
     if source != "mujoco":
+        where = ("over the link the robot's own drives run" if source == "link"
+                 else f"the {source} replay has no drives")  # fmt: skip
         raise InputError(
-            "drive settings apply to the MuJoCo replay; over the link the robot's own drives"
-            " run (drop --drive, or validate on MuJoCo)",
+            f"drive settings apply to the MuJoCo replay; {where} (drop --drive, or validate on"
+            " MuJoCo)",
             field="drive",
             value=source,
         )
@@ -139,7 +141,8 @@ def validate_results(
 
     Args:
         results: the results database (or its folder).
-        source: ``mujoco`` (replay on the model) or ``link`` (stream to a robot).
+        source: ``mujoco`` (replay on the model), ``link`` (stream to a robot) or ``myoarm``
+            (the musculoskeletal replay on myoArm, :mod:`trajbench.validate.myoarm`).
         experiment_id: the experiment (default: the newest complete one).
         planners: only these planner names (default: all).
         mode: MuJoCo actuation, ``pneumatic`` or ``servo``.
@@ -179,6 +182,14 @@ def validate_results(
                 )
             runs = runs[runs.planner.isin(planners)]
         profile = load_profile(config.robot)
+        if source == "myoarm":
+            from trajbench.validate.myoarm import validate_myoarm
+
+            done, lines, paths = validate_myoarm(store, runs, trials, arm_defaults=profile.arm,
+                                                 folder=folder, progress=progress)  # fmt: skip
+            return ValidationSummary(source, done, (), tuple(paths), tuple(lines), eid,
+                                     "on myoArm (musculoskeletal replay of the plans)",
+                                     len(runs) - done)  # fmt: skip
         limits = store.limits(eid)
         execute = _executor(source, mode=mode, link=link, key_file=key_file, drive=drive)
         stored_as = "mujoco-servo" if source == "mujoco" and mode == "servo" else source
@@ -274,10 +285,17 @@ def describe(summary: ValidationSummary) -> str:
 
 TRACKING_METRICS: tuple[str, ...] = ("exec_rms_err", "exec_max_err")
 """The executed tracking error the summary prints (whole-motion ``all`` rows)."""
+MYOARM_METRICS: tuple[str, ...] = (
+    "myo_peak_stretch_vel_elbow_flexors",
+    "myo_peak_stretch_vel_shoulder",
+    "myo_uncomfortable_time",
+)
+"""What the summary prints of a myoArm replay (``all`` rows)."""
 
 
 def tracking_summary(db_path: Path, summary: ValidationSummary, units: str = "deg") -> str:
-    """Per planner: runs validated, and the mean (max) of the executed tracking error.
+    """Per planner: runs validated, and the mean (max) of the executed tracking error (of a
+    myoArm replay: the peak stretch velocities and the time beyond comfortable ranges).
 
     Args:
         db_path: the results database.
@@ -290,19 +308,22 @@ def tracking_summary(db_path: Path, summary: ValidationSummary, units: str = "de
     with ResultsStore(db_path, must_exist=True) as store:
         metrics = store.metrics(summary.experiment_id, source=summary.source)
         runs = store.runs(summary.experiment_id)
+    myo = summary.source == "myoarm"
+    names, ok_name = (MYOARM_METRICS, "myo_ok") if myo else (TRACKING_METRICS, "exec_ok")
     rows = [["planner", "validated", *(CATALOGUE[m].labelled(units) + " mean (max)"
-                                       for m in TRACKING_METRICS), "without fault"]]  # fmt: skip
+                                       for m in names),
+             "inside myoArm's ranges" if myo else "without fault"]]  # fmt: skip
     for planner in dict.fromkeys(runs["planner"]):
         mine = metrics[(metrics["planner"] == planner) & (metrics["joint"] == "all")]
         n = int(mine["run_id"].nunique())
         cells = [str(planner), f"{n} of {int((runs['planner'] == planner).sum())}"]
-        for name in TRACKING_METRICS:
+        for name in names:
             values = mine.loc[mine["metric"] == name, "value"].astype(float).dropna()
             scale = CATALOGUE[name].display(units)[0]
             cells.append(
                 f"{values.mean() * scale:.3g} ({values.max() * scale:.3g})" if len(values) else "-"
             )
-        ok = mine.loc[mine["metric"] == "exec_ok", "value"].astype(float)
+        ok = mine.loc[mine["metric"] == ok_name, "value"].astype(float)
         cells.append(f"{int(ok.sum())} of {len(ok)}" if len(ok) else "-")
         rows.append(cells)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
