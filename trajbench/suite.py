@@ -11,7 +11,8 @@ The leaderboard (:func:`leaderboard`) is a planner x task matrix, as OMPL's Plan
 D4RL report: success rate (OK runs of all), keypoint RMSE, a normalised jerk score (0 =
 ``quintic``, 100 = the eq. 14 optimum of the same keypoints and times, as D4RL normalises
 between a reference and an expert), SPARC, LDLJ, the executed tracking error (MuJoCo, when
-validated) and the median plan time; each figure with its paired 95 % interval against
+validated), the peak muscle stretch velocities (myoArm, when replayed there) and the median plan
+time; each figure with its paired 95 % interval against
 ``quintic`` at the subject level (the trials of a subject averaged first, then a bootstrap over
 subjects), the failures beside it, and the mean rank over tasks.
 """
@@ -55,7 +56,7 @@ class Column:
         metric: the stored metric it reads (``joint`` "all"), or ``""`` for a derived one.
         scale: display scale (rad -> deg).
         higher_is_better: the direction of an improvement.
-        source: ``plan`` or ``mujoco``.
+        source: ``plan``, ``mujoco`` or ``myoarm``.
     """
 
     key: str
@@ -78,6 +79,22 @@ COLUMNS: tuple[Column, ...] = (
         RAD_TO_DEG,
         False,
         "mujoco",
+    ),
+    Column(
+        "elbow_stretch",
+        "peak elbow-flexor stretch velocity [mm/s] (myoArm)",
+        "myo_peak_stretch_vel_elbow_flexors",
+        1e3,
+        False,
+        "myoarm",
+    ),
+    Column(
+        "shoulder_stretch",
+        "peak shoulder-muscle stretch velocity [mm/s] (myoArm)",
+        "myo_peak_stretch_vel_shoulder",
+        1e3,
+        False,
+        "myoarm",
     ),
 )
 """The leaderboard's figures besides success rate and plan time."""
@@ -148,7 +165,8 @@ def run_suite(
         executor: where the runs run (default: this process).
         progress: progress bars on stderr.
         resume: reuse each task's complete experiment and continue a stopped one.
-        validate: ``"mujoco"`` to replay every plan of a new experiment on the MuJoCo model.
+        validate: ``"mujoco"`` to replay every plan of a new experiment on the MuJoCo model,
+            ``"myoarm"`` on the musculoskeletal myoArm.
 
     Returns:
         The experiments, and how many runs the replay tried and could not do.
@@ -248,8 +266,8 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
     data = load_report_data(store, experiment_id)
     plan_set = build_run_set(data)
     sets = {"plan": plan_set}
-    if "mujoco" in data.sources:
-        sets["mujoco"] = build_run_set(data, source="mujoco")
+    for source in dict.fromkeys(c.source for c in COLUMNS if c.source in data.sources):
+        sets[source] = build_run_set(data, source=source)
     runs = data.runs
     cells: dict[tuple[str, str], Cell] = {}
     for label in data.planners:
