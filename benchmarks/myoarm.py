@@ -45,11 +45,15 @@ DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / 
 PLANNERS = ("quintic", "quintic-rest", "quintic-c4", "spline", "casadi-minjerk", "ruckig",
             "toppra", "bspline-pso")  # fmt: skip
 """Every registered planner but ``ppo`` and its ablation variants."""
-STRETCH = {"elbow": "myo_peak_stretch_vel_elbow_flexors", "shoulder": "myo_peak_stretch_vel_shoulder"}
+STRETCH = {
+    "peak elbow": "myo_peak_stretch_vel_elbow_flexors",
+    "peak shoulder": "myo_peak_stretch_vel_shoulder",
+    "RMS elbow": "myo_rms_stretch_vel_elbow_flexors",
+}
 COLUMNS = (  # (heading, source, metric, joint, scale)
-    ("elbow peak [mm/s]", SOURCE, STRETCH["elbow"], "all", 1e3),
+    ("elbow peak [mm/s]", SOURCE, STRETCH["peak elbow"], "all", 1e3),
     ("elbow RMS [mm/s]", SOURCE, "myo_rms_stretch_vel_elbow_flexors", "all", 1e3),
-    ("shoulder peak [mm/s]", SOURCE, STRETCH["shoulder"], "all", 1e3),
+    ("shoulder peak [mm/s]", SOURCE, STRETCH["peak shoulder"], "all", 1e3),
     ("shoulder RMS [mm/s]", SOURCE, "myo_rms_stretch_vel_shoulder", "all", 1e3),
     ("elbow torque peak [N m]", SOURCE, "myo_peak_torque", "3", 1.0),
     ("uncomfortable [s]", SOURCE, "myo_uncomfortable_time", "all", 1.0),
@@ -101,17 +105,12 @@ def rank_correlations(plan: RunSet, myo: RunSet, metric: str) -> dict[str, float
             "pos": float(np.mean(r > 0)), "means": pooled}  # fmt: skip
 
 
-def range_counts(myo: RunSet, runs: pd.DataFrame, metrics: pd.DataFrame) -> str:
-    """How many runs left myoArm's ranges, per plan joint (J1 = plane or rotation)."""
+def range_counts(metrics: pd.DataFrame) -> str:
+    """How many replayed runs left myoArm's ranges, per plan joint (J1: plane or rotation)."""
     mine = metrics[(metrics["source"] == SOURCE) & (metrics["metric"] == "myo_outside_range_time")]
-    total = int(mine["run_id"].nunique())
-    parts = []
-    for j in ("1", "2", "3", "4"):
-        n = int((mine[(mine["joint"] == j)]["value"] > 0).sum())
-        parts.append(f"J{j} {n}")
-    anyo = int((mine[mine["joint"] == "all"]["value"] > 0).sum())
-    del myo, runs
-    return f"{anyo} of {total} runs outside a range ({', '.join(parts)})"
+    per_joint = [f"J{j} {int((mine[mine['joint'] == j]['value'] > 0).sum())}" for j in "1234"]
+    outside = int((mine[mine["joint"] == "all"]["value"] > 0).sum())
+    return f"{outside} of {mine['run_id'].nunique()} runs outside a range ({', '.join(per_joint)})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -159,14 +158,16 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(lines))
         for part, metric in STRETCH.items():
             c = rank_correlations(plan, myo, metric)
-            print(f"\nSpearman rho (jerk cost vs peak {part} stretch), per trial across planners:"
+            print(f"\nSpearman rho (jerk cost vs {part} stretch), per trial across planners:"
                   f" median {_fmt(c['median'])} [IQR {_fmt(c['q1'])}, {_fmt(c['q3'])}], > 0 in"
                   f" {_fmt(100 * c['pos'])} % of {c['n']} trials; over the planners' means"
                   f" {_fmt(c['means'])}")  # fmt: skip
-        print(f"\nrange: {range_counts(myo, data.runs, data.metrics)}")
+        print(f"\nrange: {range_counts(data.metrics)}")
     if replayed:
-        print(f"\nreplay: {replayed} plans in {replay_s:.0f} s CPU,"
-              f" {1e3 * replay_s / replayed:.0f} ms a plan (joints {', '.join(MYO_JOINTS)})")
+        print(
+            f"\nreplay: {replayed} plans in {replay_s:.0f} s CPU,"
+            f" {1e3 * replay_s / replayed:.0f} ms a plan (joints {', '.join(MYO_JOINTS)})"
+        )
     return 0
 
 

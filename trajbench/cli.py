@@ -138,6 +138,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
         raise InputError("--validate link needs --link udp://HOST:PORT", field="link")
     figure_formats = parse_formats(formats)
     drive = _drive_settings(drive_opts, validate_with, mode)
+    _require_replay(validate_with)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
     kwargs = parse_planner_options(planner_opts, selected)
@@ -197,6 +198,14 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     if unvalidated is not None:  # the results are stored; the exit code says what is missing
         exit_if_failed(len(unvalidated.failed), unvalidated.attempted,
                        f"runs could not be validated on {unvalidated.source}")  # fmt: skip
+
+
+def _require_replay(source: str) -> None:
+    """Refuse ``--validate myoarm`` without its package before anything is planned."""
+    if source == "myoarm":
+        from trajbench.validate.myoarm import require_myo_sim
+
+        require_myo_sim()
 
 
 def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSettings | None:
@@ -364,6 +373,7 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
     from trajbench.planner_options import parse_planner_options
     from trajbench.suite import SuiteConfig, run_suite, suite_tasks, write_leaderboard
 
+    _require_replay(validate_with)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))
     experiment = ExperimentConfig(

@@ -315,3 +315,18 @@ def test_cli_validate_myoarm_prints_the_figures_per_planner(validated: Path) -> 
     assert "validated 5 of 5 runs on myoArm" in out
     assert "peak stretch velocity, elbow flexors [m/s] mean (max)" in out
     assert "inside myoArm's ranges" in out and out.count("spline") >= 1
+
+
+def test_without_myo_sim_nothing_is_planned(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The missing package (a test double: the import fails) is one line before any planning."""
+    import sys
+
+    from tests.cli.test_options import assert_refused
+
+    monkeypatch.setitem(sys.modules, "myo_sim", None)
+    out = tmp_path / "never"
+    assert_refused(["run", "--planners", "quintic", "--subjects", "DEMO01", "--validate",
+                    "myoarm", "--out", str(out), "--no-progress"],
+                   "pip install 'trajbench[myo]'", out)  # fmt: skip

@@ -120,7 +120,12 @@ class MyoArm:
     muscle_tendons: dict[str, int]
 
 
-def _import_myo_sim() -> Any:
+def require_myo_sim() -> Any:
+    """The ``myo_sim`` module, checked before anything is planned or written.
+
+    Raises:
+        MissingDependencyError: it is not installed, or not at :data:`MYO_SIM_VERSION`.
+    """
     try:
         import myo_sim
     except ImportError as exc:
@@ -137,7 +142,7 @@ def _import_myo_sim() -> Any:
 
 
 def _spec() -> mujoco.MjSpec:
-    myo_sim = _import_myo_sim()
+    myo_sim = require_myo_sim()
     with warnings.catch_warnings():  # the package's own "attaching a spec with an empty prefix"
         warnings.simplefilter("ignore")
         return myo_sim.load_spec(MODEL_NAME)
