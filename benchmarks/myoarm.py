@@ -12,6 +12,9 @@ Runs (or resumes) the task suite on the shared UE-ADL subjects with the project'
   correlation across the planners between the plan's jerk cost and the peak stretch velocity
   (median, quartiles and the share of trials with rho > 0), and the same over the planners'
   task means;
+- the same correlations over the planners that keep the human's timing without stopping
+  (``--subset``; ``toppra`` retimes to about a third of the duration, ``quintic-rest`` stops at
+  every keypoint);
 - how many runs left myoArm's joint ranges (joint by joint), and the replay's time per plan.
 
 Run: ``python benchmarks/myoarm.py [--data ../shared/data/ue_adl] [--side L] [--tasks all]
@@ -45,6 +48,9 @@ DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / 
 PLANNERS = ("quintic", "quintic-rest", "quintic-c4", "spline", "casadi-minjerk", "ruckig",
             "toppra", "bspline-pso")  # fmt: skip
 """Every registered planner but ``ppo`` and its ablation variants."""
+SAME_TIMING = ("quintic", "quintic-c4", "spline", "casadi-minjerk", "ruckig", "bspline-pso")
+"""The planners that keep the keypoints' timing and pass them without stopping (``toppra``
+retimes the path to its time optimum, ``quintic-rest`` stops at every keypoint)."""
 STRETCH = {
     "peak elbow": "myo_peak_stretch_vel_elbow_flexors",
     "peak shoulder": "myo_peak_stretch_vel_shoulder",
@@ -122,6 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planners", default=",".join(PLANNERS))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("reports/bench-myoarm"))
+    parser.add_argument(
+        "--subset",
+        default=",".join(SAME_TIMING),
+        help="the correlations again over these planners only ('' for none)",
+    )
     args = parser.parse_args(argv)
     try:
         planners = tuple(p.strip() for p in args.planners.split(","))
@@ -162,6 +173,14 @@ def main(argv: list[str] | None = None) -> int:
                   f" median {_fmt(c['median'])} [IQR {_fmt(c['q1'])}, {_fmt(c['q3'])}], > 0 in"
                   f" {_fmt(100 * c['pos'])} % of {c['n']} trials; over the planners' means"
                   f" {_fmt(c['means'])}")  # fmt: skip
+        subset = [p for p in args.subset.split(",") if p in plan.labels]
+        if len(subset) > 2:
+            sub_plan, sub_myo = build_run_set(data, subset), build_run_set(data, subset, SOURCE)
+            for part, metric in STRETCH.items():
+                c = rank_correlations(sub_plan, sub_myo, metric)
+                print(f"  over {', '.join(subset)} only ({part}): median {_fmt(c['median'])}"
+                      f" [IQR {_fmt(c['q1'])}, {_fmt(c['q3'])}], > 0 in {_fmt(100 * c['pos'])} %"
+                      f" of {c['n']} trials; over the means {_fmt(c['means'])}")  # fmt: skip
         print(f"\nrange: {range_counts(data.metrics)}")
     if replayed:
         print(
