@@ -8,6 +8,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pandas as pd
 import pytest
 
 from trajbench.errors import InputError
@@ -37,6 +38,7 @@ from trajbench.validate.myoarm import (
     myo_replay,
     range_notes,
     segment_lengths,
+    write_ranges,
 )
 
 DEG = math.pi / 180
@@ -330,3 +332,16 @@ def test_without_myo_sim_nothing_is_planned(
     assert_refused(["run", "--planners", "quintic", "--subjects", "DEMO01", "--validate",
                     "myoarm", "--out", str(out), "--no-progress"],
                    "pip install 'trajbench[myo]'", out)  # fmt: skip
+
+
+def test_the_ranges_file_keeps_the_runs_of_earlier_validations(tmp_path: Path) -> None:
+    """A suite replays one experiment after another into one folder: each keeps its rows."""
+    v = RangeViolation("elv_angle_r", -106.2 * DEG, -95 * DEG, 130 * DEG, 0.42, 0.0)
+    path = tmp_path / RANGES_FILE
+    assert write_ranges(path, [1, 2], [(1, "S1/DR1", "quintic", v)]) == path
+    write_ranges(path, [3, 4], [(4, "S1/CR1", "spline", v)])  # another experiment's runs
+    assert list(pd.read_csv(path)["run"]) == [1, 4]
+    write_ranges(path, [1, 2], [])  # run 1 replayed again, now inside the ranges
+    assert list(pd.read_csv(path)["run"]) == [4]
+    assert pd.read_csv(path)["worst_deg"].iloc[0] == pytest.approx(-106.2)
+    assert write_ranges(path, [4], []) is None and not path.exists()

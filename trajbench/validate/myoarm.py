@@ -590,15 +590,40 @@ def validate_myoarm(
         violations += [(int(run.id), str(run.trial), str(run.planner), v)
                        for v in result.violations]  # fmt: skip
         done += 1
-    files: list[Path] = []
-    if violations:
-        path = folder / RANGES_FILE
-        pd.DataFrame(
-            [(rid, trial, planner, v.joint, math.degrees(v.value), math.degrees(v.low),
-              math.degrees(v.high), v.time, v.first)
-             for rid, trial, planner, v in violations],
-            columns=["run", "trial", "planner", "joint", "worst_deg", "low_deg", "high_deg",
-                     "time_s", "first_s"],
-        ).to_csv(path, index=False)  # fmt: skip
-        files.append(path)
-    return done, range_notes(violations, done), files
+    replayed = [int(r) for r in runs["id"]]
+    path = write_ranges(folder / RANGES_FILE, replayed, violations)
+    return done, range_notes(violations, done), [path] if path else []
+
+
+RANGE_COLUMNS = ("run", "trial", "planner", "joint", "worst_deg", "low_deg", "high_deg",
+                 "time_s", "first_s")  # fmt: skip
+"""Columns of :data:`RANGES_FILE` (angles in degrees, times in seconds)."""
+
+
+def write_ranges(
+    path: Path, replayed: list[int], violations: list[tuple[int, str, str, RangeViolation]]
+) -> Path | None:
+    """Write the range violations into ``path``, keeping the rows of runs not replayed now (a
+    suite validates one experiment after another into one folder).
+
+    Args:
+        path: the CSV file.
+        replayed: ids of the runs just replayed (their old rows are replaced).
+        violations: (run id, trial, planner, violation) of the runs just replayed.
+
+    Returns:
+        The path, or None when it holds no violation (and was not written).
+    """
+    new = pd.DataFrame(
+        [(rid, trial, planner, v.joint, math.degrees(v.value), math.degrees(v.low),
+          math.degrees(v.high), v.time, v.first) for rid, trial, planner, v in violations],
+        columns=list(RANGE_COLUMNS),
+    )  # fmt: skip
+    if path.is_file():
+        old = pd.read_csv(path)
+        new = pd.concat([old[~old["run"].isin(replayed)], new], ignore_index=True)
+    if new.empty:
+        path.unlink(missing_ok=True)
+        return None
+    new.sort_values(["run", "joint"]).to_csv(path, index=False)
+    return path
