@@ -21,9 +21,11 @@ their sources: ``docs/validation.md`` §9.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -141,16 +143,36 @@ def require_myo_sim() -> Any:
     return myo_sim
 
 
+BENIGN_WARNING = "Attaching a spec with an empty prefix"
+"""MuJoCo's warning when ``myo_sim`` attaches the arm to its torso (harmless: the model is not
+saved); kept off stderr and out of ``MUJOCO_LOG.TXT``. Any other warning is passed on."""
+
+
+@contextlib.contextmanager
+def _quiet_attach() -> Iterator[None]:
+    previous = mujoco.get_mju_user_warning()
+
+    def handler(message: str) -> None:
+        if BENIGN_WARNING not in message:
+            warnings.warn(f"MuJoCo: {message}", stacklevel=2)
+
+    mujoco.set_mju_user_warning(handler)
+    try:
+        with warnings.catch_warnings():  # and the Python warning myo_sim raises for it
+            warnings.filterwarnings("ignore", message=f".*{BENIGN_WARNING}")
+            yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 def _spec() -> mujoco.MjSpec:
     myo_sim = require_myo_sim()
-    with warnings.catch_warnings():  # the package's own "attaching a spec with an empty prefix"
-        warnings.simplefilter("ignore")
+    with _quiet_attach():
         return myo_sim.load_spec(MODEL_NAME)
 
 
 def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
-    with warnings.catch_warnings():  # the same warning, raised again at compile time
-        warnings.simplefilter("ignore")
+    with _quiet_attach():
         return spec.compile()
 
 
