@@ -100,10 +100,11 @@ def main() -> None:
 @click.option(
     "--validate",
     "validate_with",
-    type=click.Choice(["none", "mujoco", "link"]),
+    type=click.Choice(["none", "mujoco", "link", "myoarm"]),
     default="none",
     show_default=True,
-    help="Execute every plan on the MuJoCo model or over the robot link (--link).",
+    help="Execute every plan on the MuJoCo model or over the robot link (--link), or replay it"
+    " on the musculoskeletal myoArm (muscle stretch, joint torques; trajbench[myo]).",
 )
 @execution_options
 @progress_option
@@ -142,6 +143,7 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     drive = _drive_settings(drive_opts, validate_with, mode)
     if plants and validate_with != "mujoco":
         raise InputError("--plants replays on MuJoCo: add --validate mujoco", field="plants")
+    _require_replay(validate_with)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))  # an empty or repeated id is refused before anything runs
     kwargs = parse_planner_options(planner_opts, selected)
@@ -202,6 +204,14 @@ def run(planners: str, dataset: str, subjects: str | None, side: str | None, n_k
     if unvalidated is not None:  # the results are stored; the exit code says what is missing
         exit_if_failed(len(unvalidated.failed), unvalidated.attempted,
                        f"runs could not be validated on {unvalidated.source}")  # fmt: skip
+
+
+def _require_replay(source: str) -> None:
+    """Refuse ``--validate myoarm`` without its package before anything is planned."""
+    if source == "myoarm":
+        from trajbench.validate.myoarm import require_myo_sim
+
+        require_myo_sim()
 
 
 def _drive_settings(options: tuple[str, ...], source: str, mode: str) -> DriveSettings | None:
@@ -340,10 +350,11 @@ def export(results: str, fmt: str, trajectories: bool, experiment: int | None,
 @click.option(
     "--validate",
     "validate_with",
-    type=click.Choice(["none", "mujoco"]),
+    type=click.Choice(["none", "mujoco", "myoarm"]),
     default="none",
     show_default=True,
-    help="Replay every plan on the MuJoCo model (the leaderboard's executed tracking error).",
+    help="Replay every plan on the MuJoCo model (the leaderboard's executed tracking error) or"
+    " on myoArm (its muscle stretch velocity; trajbench[myo]).",
 )
 @click.option(
     "--out",
@@ -369,6 +380,7 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
     from trajbench.planner_options import parse_planner_options
     from trajbench.suite import SuiteConfig, run_suite, suite_tasks, write_leaderboard
 
+    _require_replay(validate_with)
     selected = tuple(p.strip() for p in planners.split(","))
     registry.resolve(list(selected))
     experiment = ExperimentConfig(
@@ -378,8 +390,8 @@ def suite(dataset_dir: str, tasks: str, planners: str, subjects: str | None, sid
     config = SuiteConfig(dataset_dir, suite_tasks(tasks), experiment, n_keypoints)
     run_on = make_executor(executor, workers=workers, address=ray_address)
     validate = None if validate_with == "none" else validate_with
-    if plants and validate is None:
-        raise InputError("--plants replays on MuJoCo: add --validate mujoco", field="plants")
+    if plants and validate != "mujoco":
+        raise InputError("--plants replays on MuJoCo: use --validate mujoco", field="plants")
     outcome = run_suite(config, out_dir, executor=run_on, progress=progress, resume=resume,
                         validate=validate, plants=plants)  # fmt: skip
     experiments = outcome.experiments
@@ -438,6 +450,12 @@ def sweep(config_file: str, out_dir: str, executor: str, workers: int, ray_addre
     show_default=True,
     help="Render the arm at the keypoints (MuJoCo).",
 )
+@click.option(
+    "--myoarm",
+    is_flag=True,
+    default=False,
+    help="Replay the plans on the musculoskeletal myoArm instead (trajbench[myo]).",
+)
 @progress_option
 @click.option(
     "--report/--no-report",
@@ -457,6 +475,7 @@ def validate(
     drive_opts: tuple[str, ...],
     plants: int,
     render: bool,
+    myoarm: bool,
     progress: bool,
     report: bool,
     units: str,
@@ -469,14 +488,17 @@ def validate(
     from trajbench.metrics.catalogue import check_units
 
     check_units(units)
-    drive = _drive_settings(drive_opts, "link" if link else "mujoco", mode)
+    source = "myoarm" if myoarm else "link" if link else "mujoco"
+    if myoarm and link:
+        raise InputError("--myoarm replays on the model: drop --link", field="link", value=link)
+    drive = _drive_settings(drive_opts, source, mode)
     from trajbench.store import results_db
     from trajbench.validate.results import describe, tracking_summary, validate_results
 
     db = results_db(results)
     summary = validate_results(
         db,
-        source="link" if link else "mujoco",
+        source=source,
         experiment_id=experiment,
         planners=split_list(planners),
         mode=mode,
@@ -488,7 +510,7 @@ def validate(
         plants=plants,
     )
     click.echo(describe(summary))
-    click.echo(tracking_summary(db, summary, units))
+    click.echo(tracking_summary(db, summary, units))  # per planner: mujoco/link or myoarm figures
     if report:
         from trajbench.report import write_report
 
