@@ -155,17 +155,17 @@ def advantages(
     g = np.asarray(gamma, dtype=float)
     discount = g.astype(np.float32)
     trace = (g * np.asarray(gae_lambda, dtype=float)).astype(np.float32)
-    out = np.zeros_like(values, dtype=np.float32)
-    last: NDArray | int = 0
+    # The recursion's inputs at every step at once (elementwise: the same float32 operations):
+    # whether the next state continues the episode, and its value.
+    not_done = np.concatenate([1.0 - episode_starts[1:],
+                               (1.0 - np.asarray(dones).astype(np.float32))[None]])  # fmt: skip
+    following = np.concatenate([values[1:], np.asarray(last_values, dtype=np.float32)[None]])
+    delta = rewards + discount * following * not_done - values
+    carry = trace * not_done
+    out = np.empty_like(delta)
+    last = np.zeros_like(delta[0])
     for step in reversed(range(values.shape[0])):
-        if step == values.shape[0] - 1:
-            not_done = 1.0 - np.asarray(dones).astype(np.float32)
-            following = np.asarray(last_values, dtype=np.float32)
-        else:
-            not_done = 1.0 - episode_starts[step + 1]
-            following = values[step + 1]
-        delta = rewards[step] + discount * following * not_done - values[step]
-        last = delta + trace * not_done * last
+        last = delta[step] + carry[step] * last
         out[step] = last
     return out
 
@@ -345,13 +345,24 @@ class _Updates:
 
     def __init__(self) -> None:
         self.stacks: dict[tuple[int, ...], StackedUpdate] = {}
+        self._keys: dict[int, tuple[object, ...] | None] = {}  # stack_key by id(model)
+
+    def _key(self, learner: _Learner) -> tuple[object, ...] | None:
+        """The learner's :func:`stack_key` (None: not stacked), found once per model (its
+        policy, optimizer and options do not change while it trains)."""
+        if not learner.config.ppo.stacked_update:
+            return None
+        model = learner.model
+        if id(model) not in self._keys:
+            self._keys[id(model)] = stack_key(model)
+        return self._keys[id(model)]
 
     def prepare(self, learners: list[_Learner]) -> list[tuple[StackedUpdate, list[int]]]:
         """The stacks of the learners that are not done (built or rebuilt as needed), each
         with its learners' indices; the learners that are in none train by ``PPO.train``."""
         groups: dict[object, list[int]] = {}
         for c, learner in enumerate(learners):
-            key = stack_key(learner.model) if learner.config.ppo.stacked_update else None
+            key = self._key(learner)
             if not learner.done and key is not None:
                 groups.setdefault(key, []).append(c)
         wanted = {tuple(members) for members in groups.values()}

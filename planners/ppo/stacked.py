@@ -85,6 +85,20 @@ class UpdateStats:
     grad_norm: float
 
 
+def _flat_rows(idx: th.Tensor, n: int) -> th.Tensor:
+    """Rows ``idx`` (S, b) of each seed's n rows as indices into the seeds' rows one after the
+    other (S · n rows): s · n + idx[s, k], shape (S, b)."""
+    return idx + n * th.arange(idx.shape[0]).unsqueeze(1)
+
+
+def _take(t: th.Tensor, flat: th.Tensor) -> th.Tensor:
+    """``t[s, idx[s, k]]`` for every seed s and k (``flat`` from :func:`_flat_rows`), of t of
+    shape (S, n, ...): one ``index_select`` of whole rows (several times faster on the CPU than
+    the equivalent advanced indexing)."""
+    rows = t.reshape(-1, *t.shape[2:]).index_select(0, flat.reshape(-1))
+    return rows.reshape(*flat.shape, *t.shape[2:])
+
+
 @dataclass(frozen=True)
 class _Pass:
     """One forward pass of every seed's networks: what the hand-written backward needs.
@@ -107,13 +121,12 @@ class _Pass:
     log_std: th.Tensor
     value: th.Tensor
 
-    def rows(self, idx: th.Tensor) -> _Pass:
-        """The pass at the interactions ``idx`` (S, b) of each seed."""
-        seeds = th.arange(idx.shape[0]).unsqueeze(1)
-        return _Pass(self.obs[seeds, idx], [h[seeds, idx] for h in self.pi],
-                     [h[seeds, idx] for h in self.vf], self.mean[seeds, idx],
-                     self.log_std_raw[seeds, idx], self.log_std[seeds, idx],
-                     self.value[seeds, idx])  # fmt: skip
+    def rows(self, flat: th.Tensor) -> _Pass:
+        """The pass at the interactions ``flat`` (:func:`_flat_rows`) of each seed."""
+        return _Pass(_take(self.obs, flat), [_take(h, flat) for h in self.pi],
+                     [_take(h, flat) for h in self.vf], _take(self.mean, flat),
+                     _take(self.log_std_raw, flat), _take(self.log_std, flat),
+                     _take(self.value, flat))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -489,21 +502,21 @@ class StackedUpdate:
             if k:
                 g = self._products.input_grad(g, self._weights(names[k])[0], names[k])
 
-    def _rows(self, obs: th.Tensor, idx: th.Tensor, first: bool) -> _Pass:
-        """The forward pass at the minibatch ``idx`` (S, b) of the rollout states ``obs``: the
-        rollout's own pass when it still holds (``first`` minibatch of the update), else a new
-        one."""
+    def _rows(self, obs: th.Tensor, flat: th.Tensor, first: bool) -> _Pass:
+        """The forward pass at the minibatch ``flat`` (:func:`_flat_rows`) of the rollout states
+        ``obs``: the rollout's own pass when it still holds (``first`` minibatch of the update),
+        else a new one."""
         kept, self._rollout = self._rollout, None
         if (first and kept is not None and kept[1] == self._versions()
                 and kept[0].obs.shape == obs.shape and th.equal(kept[0].obs, obs)):  # fmt: skip
             self.reused_passes += 1
-            return kept[0].rows(idx)
-        return self._forward(obs[th.arange(self.size).unsqueeze(1), idx])
+            return kept[0].rows(flat)
+        return self._forward(_take(obs, flat))
 
     def _minibatch(
         self,
         obs: th.Tensor,
-        idx: th.Tensor,
+        flat: th.Tensor,
         first: bool,
         actions: th.Tensor,
         old_log_prob: th.Tensor,
@@ -515,7 +528,7 @@ class StackedUpdate:
 
         Args:
             obs: the rollout's states, shape (S, n_steps, obs_dim).
-            idx: the minibatch's interactions, shape (S, b).
+            flat: the minibatch's interactions (:func:`_flat_rows`), shape (S, b).
             first: the update's first minibatch (the rollout's pass may serve).
             actions: the minibatch's actions, shape (S, b, action_dim).
             old_log_prob: their log π at the rollout, shape (S, b).
@@ -524,7 +537,7 @@ class StackedUpdate:
             coefs: the seeds' clip ε, β, c_v.
         """
         if not self._share:
-            out = self._rows(obs, idx, first)
+            out = self._rows(obs, flat, first)
             mean, log_std, value = out.mean, out.log_std, out.value
             std = log_std.exp()  # torch's Normal, as DiagGaussianDistribution builds it
             diff = actions - mean
@@ -543,18 +556,18 @@ class StackedUpdate:
         # Once per distinct state of each seed's minibatch (padded to the largest count).
         self._rollout = None
         seeds = th.arange(self.size).unsqueeze(1)
-        parts = [distinct_states(o) for o in obs[seeds, idx]]
+        parts = [distinct_states(o) for o in _take(obs, flat)]
         width = max(d.shape[0] for d, _ in parts)
         rows = th.stack([th.cat([d, d[:1].expand(width - d.shape[0], -1)]) for d, _ in parts])
-        flat = (th.stack([inv for _, inv in parts]) + seeds * width).reshape(-1)
+        where = (th.stack([inv for _, inv in parts]) + seeds * width).reshape(-1)
         out = self._forward(rows)
         dim = out.mean.shape[-1]
-        mean = out.mean.reshape(-1, dim)[flat]
-        log_std = out.log_std.reshape(-1, dim)[flat]
-        value = out.value.reshape(-1)[flat].reshape(idx.shape)
+        mean = out.mean.reshape(-1, dim)[where]
+        log_std = out.log_std.reshape(-1, dim)[where]
+        value = out.value.reshape(-1)[where].reshape(old_log_prob.shape)
         flat_actions = actions.reshape(-1, dim)
-        log_prob = gaussian_log_prob(mean, log_std, flat_actions).reshape(idx.shape)
-        entropy = gaussian_entropy(log_std).reshape(idx.shape)
+        log_prob = gaussian_log_prob(mean, log_std, flat_actions).reshape(old_log_prob.shape)
+        entropy = gaussian_entropy(log_std).reshape(old_log_prob.shape)
         losses, g_log_prob, g_entropy, g_value = _head(log_prob, entropy, value, old_log_prob,
                                                        adv, returns, coefs)  # fmt: skip
         g_log_prob = g_log_prob.reshape(-1, 1)
@@ -564,7 +577,7 @@ class StackedUpdate:
 
         def scatter(g: th.Tensor) -> th.Tensor:  # the gathered rows' gradient, back to rows
             total = th.zeros(self.size * width, *g.shape[1:], dtype=g.dtype)
-            return total.index_add_(0, flat, g)
+            return total.index_add_(0, where, g)
 
         g_mean_rows = scatter(g_mean).reshape(out.mean.shape)
         g_log_std_rows = scatter(g_log_std).reshape(out.mean.shape)
@@ -652,7 +665,6 @@ class StackedUpdate:
             vf_coef=th.tensor([float(m.vf_coef) for m in models], dtype=th.float32),
         )
         max_norm = th.tensor([float(m.max_grad_norm) for m in models], dtype=th.float32)
-        seeds = th.arange(self.size).unsqueeze(1)
         batch = first.batch_size
         logs: list[_Losses] = []
         kl: list[th.Tensor] = []
@@ -662,13 +674,14 @@ class StackedUpdate:
             kl = []
             for start in range(0, n, batch):
                 idx = order[:, start : start + batch]
-                adv = advantages[seeds, idx]
+                flat = _flat_rows(idx, n)
+                adv = _take(advantages, flat)
                 if first.normalize_advantage and adv.shape[1] > 1:
                     adv = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True)
                                                                + _ADVANTAGE_EPS)  # fmt: skip
                 losses, grads = self._minibatch(
-                    obs, idx, epoch == start == 0, actions[seeds, idx],
-                    old_log_prob[seeds, idx], adv, returns[seeds, idx], coefs,
+                    obs, flat, epoch == start == 0, _take(actions, flat),
+                    _take(old_log_prob, flat), adv, _take(returns, flat), coefs,
                 )  # fmt: skip
                 logs.append(losses)
                 kl.append(losses.approx_kl)
