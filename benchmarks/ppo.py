@@ -16,11 +16,14 @@
 1's networks, forward, backward and Adam, in plain torch on one thread, times its gradient
 steps, for minibatches of 62 distinct states (t drawn from the grid) and 128 (t ~ U(0, 1)).
 
-``stacked`` trains one trial of the ``paper`` profile with the stacked update (and the same
-with its large products in MKL's ``bmm``) and with today's per-seed ``PPO.train``, and times
-the floor at the same sizes, interleaved in one process, and prints the ratios of each round
-(targets: stacked at most 1.2x the floor, 0.5x today's loop), in wall and CPU time;
-``--compile`` adds torch.compile's cold and warm compile times of the step's loss head.
+``stacked`` trains one trial of the ``paper`` profile with the stacked update (and, with
+``--loops``, the same with its large products in MKL's ``bmm``), with today's per-seed
+``PPO.train``, and with the batched loop as it was before the stacked update (``--before``, a
+commit of this repository, trained from its own sources in a child process on the same core),
+and times the floor at the same sizes, interleaved round by round, and prints the ratios of
+each round (targets: stacked at most 1.2x the floor, 0.5x the loop before the stacked update),
+in wall and CPU time; ``--compile`` adds torch.compile's cold and warm compile times of the
+step's loss head.
 
 ``full-run`` prints the wall time of ``trajbench run --planners ppo --profile paper`` over every
 trial of the dataset with 2 workers, and the peak memory of its processes.
@@ -69,7 +72,7 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -778,9 +781,64 @@ def _floor_seconds(config: PPOConfig, rows: int, seed: int) -> float:
         th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
 
 
-STACKED_LOOPS = ("stacked", "stacked-bmm", "today", "floor")
-"""What ``stacked`` times each round: the stacked step, the same without oneDNN's products,
-today's per-seed ``PPO.train``, and the plain-torch floor."""
+STACKED_LOOPS = ("stacked", "stacked-bmm", "today", "before", "floor")
+"""What ``stacked`` can time each round: the stacked step, the same without oneDNN's products,
+today's per-seed ``PPO.train``, the batched loop before the stacked update (``--before``), and
+the plain-torch floor."""
+
+BEFORE_STACKED = "fa009c8"
+"""The commit of the batched loop before the stacked update: one ``PPO.train`` per seed, and
+the rollouts, rewards and advantages as they were then."""
+
+BEFORE_WORKER = """
+import json, sys, time
+from trajbench.data.datasets import load_dataset, prepare_trial
+from trajbench.planners.ppo import make_config, train
+from trajbench.planners.ppo.training import deterministic_torch
+from trajbench.robot import load_profile
+dataset, index, profile = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+seed, dt = int(sys.argv[4]), float(sys.argv[5])
+limits = load_profile().limits
+keypoints = prepare_trial(load_dataset(dataset)[index], limits).keypoints
+with deterministic_torch():
+    pass
+start, cpu = time.perf_counter(), time.process_time()
+trained = train(keypoints, limits, config=make_config(profile), seed=seed)
+wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+print(json.dumps({"wall": wall, "cpu": cpu, "q": trained.trajectory(dt).q.tolist()}))
+"""
+"""Trains one trial in a child process on the sources of an earlier commit (``--before``) and
+prints its wall and CPU time of ``train`` and its plan, as one JSON line."""
+
+
+def checkout(commit: str, folder: Path) -> Path:
+    """The package of ``commit`` laid out under ``folder`` as the installed package maps it
+    (``trajbench``, with ``planners``, ``metrics`` and ``data`` as its sub-packages); returns
+    the folder to put on ``PYTHONPATH``."""
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", commit, "trajbench",
+                              "planners", "metrics", "data"], capture_output=True,
+                             check=True).stdout  # fmt: skip
+    source = folder / "source"
+    source.mkdir()
+    subprocess.run(["tar", "-x", "-C", str(source)], input=archive, check=True)
+    package = folder / "site" / "trajbench"
+    package.mkdir(parents=True)
+    for entry in (source / "trajbench").iterdir():
+        (package / entry.name).symlink_to(entry)
+    for name, target in (("planners", "planners"), ("metrics", "metrics"), ("resources", "data")):
+        (package / name).symlink_to(source / target)
+    return folder / "site"
+
+
+def _train_before(site: Path, args: argparse.Namespace, seed: int) -> dict[str, Any]:
+    """Train the trial on the earlier sources at ``site`` (:data:`BEFORE_WORKER`)."""
+    env = os.environ | {"PYTHONPATH": str(site), "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-c", BEFORE_WORKER, args.dataset, str(args.trial_index),
+           args.profile, str(seed), str(args.dt)]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False, cwd=site)
+    if done.returncode != 0:
+        raise SystemExit(f"the loop of {args.before} failed: {done.stderr.strip()[-2000:]}")
+    return cast(dict[str, Any], json.loads(done.stdout.strip().splitlines()[-1]))
 
 
 def _train_timed(name: str, keypoints: Keypoints, limits: Limits, config: PPOConfig,
@@ -802,18 +860,20 @@ def _train_timed(name: str, keypoints: Keypoints, limits: Limits, config: PPOCon
 
 
 def stacked_speed(args: argparse.Namespace) -> None:
-    """The stacked update against today's batched loop and the arithmetic floor (``stacked``).
+    """The stacked update against the loops before it and the arithmetic floor (``stacked``).
 
-    In this one process, interleaved round by round: one trial of the ``paper`` profile (all
-    seeds) trained by the batched loop with the stacked step (as shipped, and with its large
-    products batched in MKL instead of oneDNN), by the batched loop with stable-baselines3's
-    ``PPO.train`` per seed (today's loop), and the floor (:func:`_floor_seconds` at the
-    profile's sizes: ``n_steps`` distinct states per minibatch, as under Algorithm 1's
-    t ~ U(0, 1)). Prints each time (wall and this process's CPU time: on a loaded machine the
-    CPU time, one torch thread, is the steadier), the ratios within each round against the
-    targets, the load and the busiest other processes, and whether each loop gave the same
-    plan in every round and how far the loops' plans are apart. ``--compile`` then measures
-    torch.compile of the step's loss head in fresh processes (:func:`compile_figures`).
+    Interleaved round by round, one trial of the ``paper`` profile (all seeds) trained by each
+    loop of ``--loops`` (:data:`STACKED_LOOPS`): the batched loop with the stacked step (as
+    shipped, and with its large products batched in MKL instead of oneDNN), the batched loop
+    with stable-baselines3's ``PPO.train`` per seed (today's loop), the batched loop as it was
+    before the stacked update (the sources of ``--before``, in a child process pinned like this
+    one), and the floor (:func:`_floor_seconds` at the profile's sizes: ``n_steps`` distinct
+    states per minibatch, as under Algorithm 1's t ~ U(0, 1)). Prints each time (wall and the
+    CPU time of the training: on a loaded machine the CPU time, one torch thread, is the
+    steadier), the ratios within each round against the targets, the load and the busiest
+    other processes, and whether each loop gave the same plan in every round and how far the
+    loops' plans are apart. ``--compile`` then measures torch.compile of the step's loss head
+    in fresh processes (:func:`compile_figures`).
     """
     limits = load_profile().limits
     series = load_dataset(args.dataset)[args.trial_index]
@@ -821,39 +881,53 @@ def stacked_speed(args: argparse.Namespace) -> None:
     config = make_config(args.profile)
     seed = int(task_rng(args.seed, keypoints.source, PLANNER).integers(SEED_BOUND))
     p = config.ppo
-    print(f"stacked: {keypoints.source}, profile {args.profile} ({p.seeds} seeds x {p.episodes} "
-          f"updates x {p.n_epochs} epochs, net {p.net_arch}), {args.rounds} round(s); affinity "
-          f"{sorted(os.sched_getaffinity(0))}; one torch thread")  # fmt: skip
+    loops = [name.strip() for name in args.loops.split(",")]
+    unknown = sorted(set(loops) - set(STACKED_LOOPS))
+    if unknown or "stacked" not in loops:
+        raise SystemExit(f"--loops: needs stacked, and only {', '.join(STACKED_LOOPS)}; got "
+                         f"{args.loops!r}")  # fmt: skip
+    print(f"stacked: {keypoints.source}, profile {args.profile} ({p.seeds} seeds x "
+          f"{p.episodes} updates x {p.n_epochs} epochs, net {p.net_arch}), {args.rounds} "
+          f"round(s); affinity {sorted(os.sched_getaffinity(0))}; one torch thread; before: "
+          f"{args.before}")  # fmt: skip
     print(f"at start: {load_note()}; other processes: {other_processes()}")
     with deterministic_torch():  # the one-off import, outside the timings
         pass
-    plans: dict[str, list[np.ndarray]] = {n: [] for n in STACKED_LOOPS if n != "floor"}
+    plans: dict[str, list[np.ndarray]] = {n: [] for n in loops if n != "floor"}
     rows: list[dict[str, tuple[float, float]]] = []
-    for r in range(args.rounds):
-        row: dict[str, tuple[float, float]] = {}
-        for name in STACKED_LOOPS:
-            start, cpu = time.perf_counter(), time.process_time()
-            if name == "floor":
-                with deterministic_torch():
-                    _floor_seconds(config, p.n_steps, args.seed)
-            else:
-                trained = _train_timed(name, keypoints, limits, config, seed)
-            row[name] = (time.perf_counter() - start, time.process_time() - cpu)
-            if name != "floor":
-                plans[name].append(trained.trajectory(args.dt).q)
-            print(f"  round {r + 1}: {name:<11} wall {row[name][0]:6.1f} s, CPU "
-                  f"{row[name][1]:6.1f} s  {load_note()}", flush=True)  # fmt: skip
-        rows.append(row)
-        for k, what in enumerate(("wall", "CPU")):
-            print(f"  round {r + 1}, {what:<4} time: {_ratios({n: row[n][k] for n in row})}")
-        print(f"  other processes: {other_processes()}")
+    with tempfile.TemporaryDirectory(prefix="trajbench-before-") as folder:
+        site = checkout(args.before, Path(folder)) if "before" in loops else None
+        for r in range(args.rounds):
+            row: dict[str, tuple[float, float]] = {}
+            for name in loops:
+                start, cpu = time.perf_counter(), time.process_time()
+                if name == "floor":
+                    with deterministic_torch():
+                        _floor_seconds(config, p.n_steps, args.seed)
+                elif name == "before":
+                    assert site is not None
+                    got = _train_before(site, args, seed)
+                    plans[name].append(np.asarray(got["q"]))
+                else:
+                    trained = _train_timed(name, keypoints, limits, config, seed)
+                    plans[name].append(trained.trajectory(args.dt).q)
+                row[name] = (time.perf_counter() - start, time.process_time() - cpu)
+                if name == "before":  # the child's own timing of train
+                    row[name] = (got["wall"], got["cpu"])
+                print(f"  round {r + 1}: {name:<11} wall {row[name][0]:6.1f} s, CPU "
+                      f"{row[name][1]:6.1f} s  {load_note()}", flush=True)  # fmt: skip
+            rows.append(row)
+            for k, what in enumerate(("wall", "CPU")):
+                print(f"  round {r + 1}, {what:<4} time: {_ratios({n: row[n][k] for n in row})}")
+            print(f"  other processes: {other_processes()}")
     same = {k: all(np.array_equal(v[0], q) for q in v) for k, v in plans.items()}
-    apart = {k: float(np.abs(plans[k][0] - plans["today"][0]).max())
-             for k in ("stacked", "stacked-bmm")}  # fmt: skip
-    print(f"same plan in every round: {same}; largest difference from today's plan: "
+    reference = "before" if "before" in plans else "today" if "today" in plans else "stacked"
+    apart = {k: float(np.abs(v[0] - plans[reference][0]).max()) for k, v in plans.items()
+             if k != reference}  # fmt: skip
+    print(f"same plan in every round: {same}; largest difference from the plan of {reference}: "
           + ", ".join(f"{k} {v:.2e} rad" for k, v in apart.items()))  # fmt: skip
     for k, what in enumerate(("wall", "CPU")):
-        med = {n: float(np.median([row[n][k] for row in rows])) for n in STACKED_LOOPS}
+        med = {n: float(np.median([row[n][k] for row in rows])) for n in loops}
         print(f"median {what} time: " + ", ".join(f"{n} {v:.1f} s" for n, v in med.items())
               + f"; {_ratios(med)}")  # fmt: skip
     print(f"at end: {load_note()}")
@@ -862,13 +936,20 @@ def stacked_speed(args: argparse.Namespace) -> None:
 
 
 def _ratios(times: dict[str, float]) -> str:
-    """The target ratios of one set of times (stacked against the floor and today's loop)."""
-    stacked, now, floor = times["stacked"], times["today"], times["floor"]
-    return (f"stacked / floor {stacked / floor:.2f} (target <= 1.2: "
-            f"{'met' if stacked <= 1.2 * floor else 'missed'}), stacked / today "
-            f"{stacked / now:.2f} (target <= 0.5: {'met' if stacked <= 0.5 * now else 'missed'}), "
-            f"stacked-bmm / floor {times['stacked-bmm'] / floor:.2f}, today / floor "
-            f"{now / floor:.2f}")  # fmt: skip
+    """The target ratios of one set of times (stacked against the floor and the loop before
+    the stacked update), and the others' against the floor, of the loops that ran."""
+    stacked, parts = times["stacked"], []
+    for name, goal in (("floor", 1.2), ("before", 0.5)):
+        if name in times:
+            verdict = "met" if stacked <= goal * times[name] else "missed"
+            parts.append(f"stacked / {name} {stacked / times[name]:.2f} (target <= {goal}: "
+                         f"{verdict})")  # fmt: skip
+    if "today" in times:
+        parts.append(f"stacked / today {stacked / times['today']:.2f}")
+    if "floor" in times:
+        parts += [f"{n} / floor {times[n] / times['floor']:.2f}" for n in times
+                  if n not in ("stacked", "floor")]  # fmt: skip
+    return ", ".join(parts)
 
 
 def compile_figures(args: argparse.Namespace, steps: int) -> None:
@@ -997,6 +1078,11 @@ def main() -> None:
     st.add_argument("--trial-index", type=int, default=0, help="the trial (ADL001/DL1 first)")
     st.add_argument("--rounds", type=int, default=1)
     st.add_argument("--compile", action="store_true", help="also time torch.compile of the step")
+    st.add_argument("--loops", default="stacked,today,before,floor",
+                    help=f"comma-separated, of {', '.join(STACKED_LOOPS)}")  # fmt: skip
+    st.add_argument("--before", default=BEFORE_STACKED,
+                    help="the commit whose batched loop is 'before' (default: the one before "
+                         "the stacked update)")  # fmt: skip
     sub.add_parser("_compile_head", parents=[common], help=argparse.SUPPRESS)
 
     lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)

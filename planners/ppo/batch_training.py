@@ -252,7 +252,7 @@ def _collect(
         rows = max(o.shape[0] for o in obs)
         padded = np.stack([np.concatenate([o, np.repeat(o[-1:], rows - o.shape[0], 0)])
                            for o in obs])  # fmt: skip
-        values = stack.outputs(th.from_numpy(padded))[2].numpy()
+        values = stack.values(th.from_numpy(padded)).numpy()
         following |= {c: values[k, : obs[k].shape[0]] for k, c in enumerate(members)}
     for c, learner in enumerate(learners):
         bootstrap = bootstraps[c]

@@ -273,14 +273,15 @@ class _Products:
                                 for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
         return th.bmm(g, weight)
 
-    def weight_grad(self, g: th.Tensor, x: th.Tensor) -> list[th.Tensor]:
-        """Per seed, ∂L/∂W = gᵀ·x in W's layout (out, in), from g (S, n, out), x (S, n, in)."""
+    def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
+        """∂L/∂W = gᵀ·x in W's layout, (S, out, in), from g (S, n, out), x (S, n, in)."""
         out, width = g.shape[2], x.shape[2]
         if self._large(out, width):
-            return [_onednn_linear(g[s].t(), x[s].t(), None, "none") for s in range(g.shape[0])]
+            return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
+                                for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
         if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
-            return list(th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous().unbind(0))
-        return list(th.bmm(g.transpose(1, 2), x).unbind(0))
+            return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
+        return th.bmm(g.transpose(1, 2), x)
 
 
 def _onednn_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None, attr: str) -> th.Tensor:
@@ -394,6 +395,9 @@ class StackedUpdate:
         self._share = first.share_states
         self._released = False
         self._rollout: tuple[_Pass, tuple[tuple[int, int], ...]] | None = None
+        self._steps: list[th.Tensor] | None = None  # the shared step counts (see _step)
+        self._whole = [i for i, name in enumerate(names)  # Adam on the stacked tensors
+                       if self.params[name][0].numel() % _WHOLE_LANES == 0]  # fmt: skip
         self.reused_passes = 0  # first minibatches that took the rollout's own pass
 
     def _weights(self, name: str) -> tuple[th.Tensor, th.Tensor]:
@@ -403,21 +407,32 @@ class StackedUpdate:
         """All seeds' layer ``name``: y = x·Wᵀ + b, x (S, n, in) -> (S, n, out)."""
         return self._products.linear(x, *self._weights(name), None, name)
 
+    def _mlp(self, names: list[str], obs: th.Tensor) -> list[th.Tensor]:
+        """Every seed's hidden layers ``names`` on ``obs`` (S, n, obs_dim), each after its
+        activation."""
+        hidden: list[th.Tensor] = []
+        h = obs
+        for name in names:
+            h = self._products.linear(h, *self._weights(name), self._activation, name)
+            hidden.append(h)
+        return hidden
+
     def _forward(self, obs: th.Tensor) -> _Pass:
         """Every seed's networks on ``obs`` (S, n, obs_dim), keeping what the backward needs."""
         with th.no_grad():
-            hidden: dict[str, list[th.Tensor]] = {"pi": [], "vf": []}
-            for net, names in (("pi", self._pi), ("vf", self._vf)):
-                h = obs
-                for name in names:
-                    h = self._products.linear(h, *self._weights(name), self._activation, name)
-                    hidden[net].append(h)
-            mean = self._linear("action_net", hidden["pi"][-1])
+            pi, vf = self._mlp(self._pi, obs), self._mlp(self._vf, obs)
+            mean = self._linear("action_net", pi[-1])
             base = self.params["log_std"].detach().unsqueeze(1)
-            raw = base + self._linear("log_std_head", hidden["pi"][-1])
+            raw = base + self._linear("log_std_head", pi[-1])
             log_std = th.clamp(raw, *self._bounds)
-            value = self._linear("value_net", hidden["vf"][-1]).squeeze(-1)
-        return _Pass(obs, hidden["pi"], hidden["vf"], mean, raw, log_std, value)
+            value = self._linear("value_net", vf[-1]).squeeze(-1)
+        return _Pass(obs, pi, vf, mean, raw, log_std, value)
+
+    def values(self, obs: th.Tensor) -> th.Tensor:
+        """Every seed's value V(s) at ``obs`` (S, n, obs_dim), shape (S, n): the critic alone,
+        without gradients."""
+        with th.no_grad():
+            return self._linear("value_net", self._mlp(self._vf, obs)[-1]).squeeze(-1)
 
     def outputs(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Mean action, log σ (eq. 6) and value of every seed's policy, without gradients.
@@ -457,9 +472,9 @@ class StackedUpdate:
 
     def _backward(
         self, out: _Pass, g_mean: th.Tensor, g_log_std: th.Tensor, g_value: th.Tensor
-    ) -> list[list[th.Tensor]]:
-        """Per seed, the gradient of every parameter (``self._order``) from those of the
-        outputs.
+    ) -> dict[str, th.Tensor]:
+        """The gradient of every parameter (in ``self._order``), stacked over the seeds
+        (S, ...) as the parameters are, from those of the outputs.
 
         Args:
             out: the forward pass.
@@ -467,7 +482,7 @@ class StackedUpdate:
             g_log_std: ∂L/∂(log σ before the clamp), shape (S, n, action_dim).
             g_value: ∂L/∂V, shape (S, n).
         """
-        grads: dict[str, Sequence[th.Tensor]] = {"log_std": g_log_std.sum(1).unbind(0)}
+        grads: dict[str, th.Tensor] = {"log_std": g_log_std.sum(1)}
         latent = out.pi[-1]
         self._linear_grads("action_net", g_mean, latent, grads)
         self._linear_grads("log_std_head", g_log_std, latent, grads)
@@ -478,14 +493,14 @@ class StackedUpdate:
         self._linear_grads("value_net", g_v, out.vf[-1], grads)
         self._mlp_grads(self._vf, out.obs, out.vf, th.bmm(g_v, self._weights("value_net")[0]),
                         grads)  # fmt: skip
-        return [[grads[name][s] for name in self._order] for s in range(self.size)]
+        return {name: grads[name] for name in self._order}
 
     def _linear_grads(
-        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, Sequence[th.Tensor]]
+        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, th.Tensor]
     ) -> None:
         """∂L/∂W = gᵀ·x (in W's layout) and ∂L/∂b = Σ g of layer ``name``, g (S, n, out)."""
-        grads[f"{name}.weight"] = self._products.weight_grad(g, x)
-        grads[f"{name}.bias"] = g.sum(1).unbind(0)
+        grads[f"{name}.weight"] = self._products.weight_grad(g, x, name)
+        grads[f"{name}.bias"] = g.sum(1)
 
     def _mlp_grads(
         self,
@@ -493,7 +508,7 @@ class StackedUpdate:
         obs: th.Tensor,
         hidden: list[th.Tensor],
         g: th.Tensor,
-        grads: dict[str, Sequence[th.Tensor]],
+        grads: dict[str, th.Tensor],
     ) -> None:
         """Back through an MLP from ∂L/∂(its output) ``g``; no gradient of the states."""
         for k in reversed(range(len(names))):
@@ -523,8 +538,8 @@ class StackedUpdate:
         adv: th.Tensor,
         returns: th.Tensor,
         coefs: _Coefficients,
-    ) -> tuple[_Losses, list[list[th.Tensor]]]:
-        """The losses of one minibatch and, per seed, its gradient (``self._order``).
+    ) -> tuple[_Losses, dict[str, th.Tensor]]:
+        """The losses of one minibatch and its gradient (:meth:`_backward`).
 
         Args:
             obs: the rollout's states, shape (S, n_steps, obs_dim).
@@ -590,29 +605,57 @@ class StackedUpdate:
         low, high = self._bounds
         return th.where((raw >= low) & (raw <= high), g, 0.0)
 
-    def _clip_gradients(self, grads: list[list[th.Tensor]], max_norm: th.Tensor) -> th.Tensor:
-        """Scale each seed's gradient ``grads[s]`` to a global norm of at most ``max_norm[s]``,
-        as ``clip_grad_norm_`` does per model; returns the norms before clipping (S,)."""
-        norms = th._foreach_norm([g for seed in grads for g in seed])
-        total = th.linalg.vector_norm(th.stack(norms).reshape(self.size, -1), dim=1)
-        coef = th.clamp(max_norm / (total + _CLIP_EPS), max=1.0)
-        for seed, c in zip(grads, coef, strict=True):
-            th._foreach_mul_(seed, c)
+    def _clip_gradients(self, grads: dict[str, th.Tensor], max_norm: th.Tensor) -> th.Tensor:
+        """Scale each seed's gradient (its rows of the stacked ``grads``) to a global norm of
+        at most ``max_norm[s]``, as ``clip_grad_norm_`` does per model (the norm of the
+        per-tensor norms); returns the norms before clipping (S,)."""
+        flat = [g.reshape(self.size, -1) for g in grads.values()]
+        norms = th.stack([th.linalg.vector_norm(g, dim=1) for g in flat], dim=1)  # (S, P)
+        total = th.linalg.vector_norm(norms, dim=1)
+        coef = th.clamp(max_norm / (total + _CLIP_EPS), max=1.0).unsqueeze(1)
+        for g in flat:
+            g.mul_(coef)
         return total
 
-    def _step(self, grads: list[list[th.Tensor]]) -> None:
+    def _step(self, grads: dict[str, th.Tensor]) -> None:
         """Each seed's Adam step (its optimizer's settings, learning rate and state).
 
-        When the seeds agree on the settings and the learning rate (the usual case), one call
-        of torch's Adam runs on every seed's parameters; else one call per seed."""
+        When the seeds agree on the settings and the learning rate (the usual case) and on
+        their step counts, one call of torch's Adam runs on the stacked tensors of every
+        parameter whose size per seed is a multiple of :data:`_WHOLE_LANES`, and one on the
+        seeds' own tensors of the others; else one call per seed on its own tensors. Either
+        way every element takes the same arithmetic (see :data:`_WHOLE_LANES`)."""
         groups = [p.optimizer.param_groups[0] for p in self._policies]
-        settings = {tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}
-        calls = [range(self.size)] if len(settings) == 1 else [[s] for s in range(self.size)]
-        for seeds in calls:
-            states = [st for s in seeds for st in self._states[s]]
-            _adam(groups[seeds[0]], [p for s in seeds for p in self._seed_params[s]],
-                  [g for s in seeds for g in grads[s]], [st["exp_avg"] for st in states],
-                  [st["exp_avg_sq"] for st in states], [st["step"] for st in states])  # fmt: skip
+        if self._steps is not None:
+            names = [self._order[i] for i in self._whole]
+            _adam(groups[0], [self.params[n].detach() for n in names], [grads[n] for n in names],
+                  [self.moments[n][0] for n in names], [self.moments[n][1] for n in names],
+                  self._steps)  # fmt: skip
+            rest = [i for i in range(len(self._order)) if i not in self._whole]
+            calls = [(list(range(self.size)), rest)]
+        else:
+            calls = [([s], list(range(len(self._order)))) for s in range(self.size)]
+        for seeds, items in calls:
+            if not items:
+                continue
+            states = [self._states[s][i] for s in seeds for i in items]
+            _adam(groups[seeds[0]], [self._seed_params[s][i] for s in seeds for i in items],
+                  [grads[self._order[i]][s] for s in seeds for i in items],
+                  [st["exp_avg"] for st in states], [st["exp_avg_sq"] for st in states],
+                  [st["step"] for st in states])  # fmt: skip
+
+    def _shared_steps(self) -> list[th.Tensor] | None:
+        """The Adam step counts of the stacked calls of :meth:`_step` (a copy of the seeds'
+        counts of each parameter in ``_whole``), when the seeds' optimizers agree on their
+        settings and learning rate and have taken the same number of steps; else None."""
+        groups = [p.optimizer.param_groups[0] for p in self._policies]
+        if len({tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}) > 1:
+            return None
+        steps = th.stack([st["step"] for states in self._states for st in states])
+        steps = steps.reshape(self.size, -1)
+        if not bool((steps == steps[0]).all()):
+            return None
+        return [steps[0, i].clone() for i in self._whole]
 
     def train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         """One PPO update of every model on its ``rollout_buffer`` (``PPO.train``'s rule).
@@ -669,6 +712,7 @@ class StackedUpdate:
         logs: list[_Losses] = []
         kl: list[th.Tensor] = []
         norm = th.zeros(self.size)
+        self._steps = _shared = self._shared_steps()
         for epoch in range(first.n_epochs):
             order = th.as_tensor(np.stack([np.asarray(p[epoch]) for p in permutations]))
             kl = []
@@ -689,6 +733,11 @@ class StackedUpdate:
                 self._step(grads)
             for m in models:
                 m._n_updates += 1
+        if _shared is not None:  # the shared counts back into every seed's optimizer state
+            for states in self._states:
+                for i, step in zip(self._whole, _shared, strict=True):
+                    states[i]["step"].copy_(step)
+        self._steps = None
 
         def mean_of(key: str) -> list[float]:
             return th.stack([getattr(x, key) for x in logs]).double().mean(0).tolist()
@@ -746,6 +795,12 @@ def _log(model: PPO, stats: UpdateStats, buffer: object, clip_range: float) -> N
     record("train/n_updates", model._n_updates, exclude="tensorboard")
     record("train/clip_range", clip_range)
 
+
+_WHOLE_LANES = 64
+"""A parameter whose size per seed is a multiple of this takes Adam on the stacked tensor: each
+seed's part then starts and ends on a whole vector of any CPU's width (up to 64 floats), so
+torch's kernel treats every element as in the seed's own tensor (its scalar tail, which may
+round differently, never holds a seed's element in one call and not in the other)."""
 
 _ADAM_SETTINGS = ("lr", "betas", "eps", "weight_decay", "maximize", "foreach", "fused",
                   "decoupled_weight_decay")  # fmt: skip
