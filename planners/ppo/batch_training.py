@@ -247,13 +247,9 @@ def _collect(
             for c, b in enumerate(bootstraps)]  # fmt: skip
     following: dict[int, NDArray] = {}
     for stack, members in fused:  # the values after the rollout: one pass a stack
-        obs = [learners[c].problem.reference.observations(
-            taus[c], learners[c].problem.include_velocity) for c in members]  # fmt: skip
-        rows = max(o.shape[0] for o in obs)
-        padded = np.stack([np.concatenate([o, np.repeat(o[-1:], rows - o.shape[0], 0)])
-                           for o in obs])  # fmt: skip
-        values = stack.values(th.from_numpy(padded)).numpy()
-        following |= {c: values[k, : obs[k].shape[0]] for k, c in enumerate(members)}
+        obs = [th.from_numpy(learners[c].problem.reference.observations(
+            taus[c], learners[c].problem.include_velocity)) for c in members]  # fmt: skip
+        following |= {c: v.numpy() for c, v in zip(members, stack.values(obs), strict=True)}
     for c, learner in enumerate(learners):
         bootstrap = bootstraps[c]
         if c not in following:

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -261,7 +261,7 @@ class _Products:
             attr = activation or "none"
             return self._stack([_onednn_linear(x[s], weight[s], bias[s], attr)
                                 for s in range(x.shape[0])], f"y:{key}")  # fmt: skip
-        y = th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+        y = self._each(lambda x, w, b: th.addmm(b, x, w.t()), f"y:{key}", x, weight, bias)
         if activation == "relu":
             return y.relu_()
         return y.tanh_() if activation == "tanh" else y
@@ -271,7 +271,7 @@ class _Products:
         if self._large(weight.shape[1], weight.shape[2]):
             return self._stack([_onednn_linear(g[s], weight[s].t(), None, "none")
                                 for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
-        return th.bmm(g, weight)
+        return self._each(th.mm, f"gx:{key}", g, weight)
 
     def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
         """∂L/∂W = gᵀ·x in W's layout, (S, out, in), from g (S, n, out), x (S, n, in)."""
@@ -280,8 +280,15 @@ class _Products:
             return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
                                 for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
         if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
-            return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
-        return th.bmm(g.transpose(1, 2), x)
+            return self._each(lambda g, x: th.mm(x.t(), g).t(), f"gw:{key}", g, x)
+        return self._each(lambda g, x: th.mm(g.t(), x), f"gw:{key}", g, x)
+
+    def _each(self, product: Callable[..., th.Tensor], key: str, *args: th.Tensor) -> th.Tensor:
+        """``product`` of each seed's parts of ``args`` (each (S, ...)), stacked: one call a
+        seed, so that a seed's result does not depend on how many seeds the stack holds (a
+        batched product may take another kernel for another batch size)."""
+        return self._stack([product(*(a[s] for a in args)) for s in range(args[0].shape[0])],
+                           key)  # fmt: skip
 
 
 def _onednn_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None, attr: str) -> th.Tensor:
@@ -428,11 +435,21 @@ class StackedUpdate:
             value = self._linear("value_net", vf[-1]).squeeze(-1)
         return _Pass(obs, pi, vf, mean, raw, log_std, value)
 
-    def values(self, obs: th.Tensor) -> th.Tensor:
-        """Every seed's value V(s) at ``obs`` (S, n, obs_dim), shape (S, n): the critic alone,
-        without gradients."""
+    def values(self, obs: Sequence[th.Tensor]) -> list[th.Tensor]:
+        """Each seed's values V(s) at its own states ``obs[s]`` (n_s, obs_dim), shape (n_s,):
+        the critic alone, without gradients, one seed at a time (no padding to the others'
+        counts, so a seed's values do not depend on the other seeds)."""
+        out = []
         with th.no_grad():
-            return self._linear("value_net", self._mlp(self._vf, obs)[-1]).squeeze(-1)
+            for s, states in enumerate(obs):
+                h = states.unsqueeze(0)
+                for name in [*self._vf, "value_net"]:
+                    weight, bias = self._weights(name)
+                    activation = None if name == "value_net" else self._activation
+                    h = self._products.linear(h, weight[s : s + 1], bias[s : s + 1], activation,
+                                              name)  # fmt: skip
+                out.append(h[0, :, 0])
+        return out
 
     def outputs(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Mean action, log σ (eq. 6) and value of every seed's policy, without gradients.
@@ -487,12 +504,13 @@ class StackedUpdate:
         self._linear_grads("action_net", g_mean, latent, grads)
         self._linear_grads("log_std_head", g_log_std, latent, grads)
         mean_w, log_std_w = self._weights("action_net")[0], self._weights("log_std_head")[0]
-        g = th.baddbmm(th.bmm(g_mean, mean_w), g_log_std, log_std_w)
+        g = self._products.input_grad(g_mean, mean_w, "action_net")
+        g = g.add_(self._products.input_grad(g_log_std, log_std_w, "log_std_head"))
         self._mlp_grads(self._pi, out.obs, out.pi, g, grads)
         g_v = g_value.unsqueeze(-1)
         self._linear_grads("value_net", g_v, out.vf[-1], grads)
-        self._mlp_grads(self._vf, out.obs, out.vf, th.bmm(g_v, self._weights("value_net")[0]),
-                        grads)  # fmt: skip
+        g = self._products.input_grad(g_v, self._weights("value_net")[0], "value_net")
+        self._mlp_grads(self._vf, out.obs, out.vf, g, grads)
         return {name: grads[name] for name in self._order}
 
     def _linear_grads(

@@ -163,6 +163,46 @@ def test_gradient_clipping_is_per_seed(profile_limits) -> None:
         assert th.equal(a, b), f"{name}: the seed's step does not depend on the others"
 
 
+def test_a_seeds_training_does_not_depend_on_the_stack(profile_limits, monkeypatch) -> None:
+    """Rollouts evaluated by the stack, and with one learning rate Adam on the stacked
+    tensors: seed 5's parameters and Adam state after two updates are the same bits alone,
+    among 3 seeds and among 5 (batched products of other batch sizes, values of states padded
+    to other counts, stacked small tensors that reach past one vector: none may show)."""
+    from trajbench.planners.ppo import stacked
+
+    calls: list[int] = []
+    adam = stacked._adam
+    monkeypatch.setattr(stacked, "_adam", lambda group, params, *rest: (
+        calls.append(len(params)), adam(group, params, *rest)))  # fmt: skip
+    config = make_config("test", sampling="continuous")
+    config = replace(config, ppo=replace(config.ppo, n_steps=32, batch_size=16, n_epochs=2,
+                                         learning_rate=3e-3))  # fmt: skip
+    problem = TrajectoryCorrectionEnv(synthetic_keypoints(), profile_limits, config)
+    results = []
+    with deterministic_torch():
+        for seeds in ((5,), (4, 5, 6), (3, 4, 5, 6, 7)):
+            learners = [_Learner.build(problem, config, s) for s in seeds]
+            env = BatchedCorrectionEnv([problem] * len(seeds), list(seeds))
+            stack = StackedUpdate([lr.model for lr in learners])
+            for _ in range(2):
+                _collect(learners, env, 32, [(stack, list(range(len(seeds))))])
+                _update_stacked(learners, stack, 320)
+            stack.release()
+            model = learners[seeds.index(5)].model
+            state = model.policy.optimizer.state
+            results.append([(name, p.detach().clone(), state[p]["exp_avg_sq"].clone(),
+                             float(state[p]["step"])) for name, p in
+                            model.policy.named_parameters()])  # fmt: skip
+    whole = len(stack._whole)
+    assert 0 < whole < len(stack._order), "some tensors stacked, some per seed"
+    assert calls[:2] == [whole, 1 * (len(stack._order) - whole)], "alone: two calls"
+    assert calls[-2:] == [whole, 5 * (len(stack._order) - whole)], "five seeds: two calls"
+    for other in results[1:]:
+        for (name, p, v, step), (_, q, w, other_step) in zip(results[0], other, strict=True):
+            assert th.equal(p, q) and th.equal(v, w), name
+            assert step == other_step == 8
+
+
 def test_release_gives_each_model_its_own_parameters(profile_limits) -> None:
     with deterministic_torch():
         learners, _ = _group(profile_limits, "continuous")
