@@ -30,9 +30,10 @@ rollout and parameters.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -261,7 +262,10 @@ class _Products:
             attr = activation or "none"
             return self._stack([_onednn_linear(x[s], weight[s], bias[s], attr)
                                 for s in range(x.shape[0])], f"y:{key}")  # fmt: skip
-        y = self._each(lambda x, w, b: th.addmm(b, x, w.t()), f"y:{key}", x, weight, bias)
+        if weight.shape[1] == 1:  # one output (the value): a batched product's bits depend on S
+            y = self._each(lambda x, w, b: th.addmm(b, x, w.t()), f"y:{key}", x, weight, bias)
+        else:
+            y = th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
         if activation == "relu":
             return y.relu_()
         return y.tanh_() if activation == "tanh" else y
@@ -271,7 +275,7 @@ class _Products:
         if self._large(weight.shape[1], weight.shape[2]):
             return self._stack([_onednn_linear(g[s], weight[s].t(), None, "none")
                                 for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
-        return self._each(th.mm, f"gx:{key}", g, weight)
+        return th.bmm(g, weight)
 
     def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
         """∂L/∂W = gᵀ·x in W's layout, (S, out, in), from g (S, n, out), x (S, n, in)."""
@@ -280,13 +284,14 @@ class _Products:
             return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
                                 for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
         if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
-            return self._each(lambda g, x: th.mm(x.t(), g).t(), f"gw:{key}", g, x)
-        return self._each(lambda g, x: th.mm(g.t(), x), f"gw:{key}", g, x)
+            return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
+        return th.bmm(g.transpose(1, 2), x)
 
     def _each(self, product: Callable[..., th.Tensor], key: str, *args: th.Tensor) -> th.Tensor:
         """``product`` of each seed's parts of ``args`` (each (S, ...)), stacked: one call a
         seed, so that a seed's result does not depend on how many seeds the stack holds (a
-        batched product may take another kernel for another batch size)."""
+        batched product of one output column takes another kernel for one seed than for
+        several)."""
         return self._stack([product(*(a[s] for a in args)) for s in range(args[0].shape[0])],
                            key)  # fmt: skip
 
@@ -440,7 +445,7 @@ class StackedUpdate:
         the critic alone, without gradients, one seed at a time (no padding to the others'
         counts, so a seed's values do not depend on the other seeds)."""
         out = []
-        with th.no_grad():
+        with th.no_grad(), _unfilled():
             for s, states in enumerate(obs):
                 h = states.unsqueeze(0)
                 for name in [*self._vf, "value_net"]:
@@ -477,7 +482,8 @@ class StackedUpdate:
         Returns:
             As :meth:`outputs`.
         """
-        out = self._forward(obs)
+        with _unfilled():
+            out = self._forward(obs)
         self._rollout = (out, self._versions())
         return out.mean, out.log_std, out.value
 
@@ -504,8 +510,7 @@ class StackedUpdate:
         self._linear_grads("action_net", g_mean, latent, grads)
         self._linear_grads("log_std_head", g_log_std, latent, grads)
         mean_w, log_std_w = self._weights("action_net")[0], self._weights("log_std_head")[0]
-        g = self._products.input_grad(g_mean, mean_w, "action_net")
-        g = g.add_(self._products.input_grad(g_log_std, log_std_w, "log_std_head"))
+        g = th.baddbmm(th.bmm(g_mean, mean_w), g_log_std, log_std_w)
         self._mlp_grads(self._pi, out.obs, out.pi, g, grads)
         g_v = g_value.unsqueeze(-1)
         self._linear_grads("value_net", g_v, out.vf[-1], grads)
@@ -691,14 +696,11 @@ class StackedUpdate:
         """
         if self._released:
             raise RuntimeError("the stacked update was released")
-        fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
-        th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
         self._products.reuse = True  # one minibatch's products at a time
         try:
-            with th.no_grad():
+            with th.no_grad(), _unfilled():
                 return self._train(permutations)
         finally:
-            th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
             self._products.reuse = False
             self._rollout = None
 
@@ -782,6 +784,19 @@ class StackedUpdate:
                 for key in ("exp_avg", "exp_avg_sq"):
                     state[key] = state[key].clone()
         self._released = True
+
+
+@contextlib.contextmanager
+def _unfilled() -> Iterator[None]:
+    """Switches off torch's filling of uninitialised memory (``use_deterministic_algorithms``
+    turns it on; a debugging aid, about 18 % of the step): every tensor the step and the
+    passes read is written first."""
+    fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
+    th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
 
 
 def _relu_backward(grad: th.Tensor, out: th.Tensor) -> th.Tensor:
