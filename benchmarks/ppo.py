@@ -815,9 +815,13 @@ def checkout(commit: str, folder: Path) -> Path:
     """The package of ``commit`` laid out under ``folder`` as the installed package maps it
     (``trajbench``, with ``planners``, ``metrics`` and ``data`` as its sub-packages); returns
     the folder to put on ``PYTHONPATH``."""
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", commit, "trajbench",
-                              "planners", "metrics", "data"], capture_output=True,
-                             check=True).stdout  # fmt: skip
+    done = subprocess.run(["git", "-C", str(REPO), "archive", commit, "trajbench", "planners",
+                           "metrics", "data"], capture_output=True, check=False)  # fmt: skip
+    if done.returncode != 0:
+        tail = (done.stderr.decode(errors="replace").strip().splitlines() or ["?"])[-1]
+        raise SystemExit(f"--before {commit}: git archive failed ({tail}); leave 'before' out "
+                         "of --loops where the repository's history is not at hand")  # fmt: skip
+    archive = done.stdout
     source = folder / "source"
     source.mkdir()
     subprocess.run(["tar", "-x", "-C", str(source)], input=archive, check=True)
