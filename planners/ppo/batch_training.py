@@ -155,17 +155,17 @@ def advantages(
     g = np.asarray(gamma, dtype=float)
     discount = g.astype(np.float32)
     trace = (g * np.asarray(gae_lambda, dtype=float)).astype(np.float32)
-    out = np.zeros_like(values, dtype=np.float32)
-    last: NDArray | int = 0
+    # The recursion's inputs at every step at once (elementwise: the same float32 operations):
+    # whether the next state continues the episode, and its value.
+    not_done = np.concatenate([1.0 - episode_starts[1:],
+                               (1.0 - np.asarray(dones).astype(np.float32))[None]])  # fmt: skip
+    following = np.concatenate([values[1:], np.asarray(last_values, dtype=np.float32)[None]])
+    delta = rewards + discount * following * not_done - values
+    carry = trace * not_done
+    out = np.empty_like(delta)
+    last = np.zeros_like(delta[0])
     for step in reversed(range(values.shape[0])):
-        if step == values.shape[0] - 1:
-            not_done = 1.0 - np.asarray(dones).astype(np.float32)
-            following = np.asarray(last_values, dtype=np.float32)
-        else:
-            not_done = 1.0 - episode_starts[step + 1]
-            following = values[step + 1]
-        delta = rewards[step] + discount * following * not_done - values[step]
-        last = delta + trace * not_done * last
+        last = delta[step] + carry[step] * last
         out[step] = last
     return out
 
@@ -247,13 +247,9 @@ def _collect(
             for c, b in enumerate(bootstraps)]  # fmt: skip
     following: dict[int, NDArray] = {}
     for stack, members in fused:  # the values after the rollout: one pass a stack
-        obs = [learners[c].problem.reference.observations(
-            taus[c], learners[c].problem.include_velocity) for c in members]  # fmt: skip
-        rows = max(o.shape[0] for o in obs)
-        padded = np.stack([np.concatenate([o, np.repeat(o[-1:], rows - o.shape[0], 0)])
-                           for o in obs])  # fmt: skip
-        values = stack.outputs(th.from_numpy(padded))[2].numpy()
-        following |= {c: values[k, : obs[k].shape[0]] for k, c in enumerate(members)}
+        obs = [th.from_numpy(learners[c].problem.reference.observations(
+            taus[c], learners[c].problem.include_velocity)) for c in members]  # fmt: skip
+        following |= {c: v.numpy() for c, v in zip(members, stack.values(obs), strict=True)}
     for c, learner in enumerate(learners):
         bootstrap = bootstraps[c]
         if c not in following:
@@ -345,13 +341,24 @@ class _Updates:
 
     def __init__(self) -> None:
         self.stacks: dict[tuple[int, ...], StackedUpdate] = {}
+        self._keys: dict[int, tuple[object, ...] | None] = {}  # stack_key by id(model)
+
+    def _key(self, learner: _Learner) -> tuple[object, ...] | None:
+        """The learner's :func:`stack_key` (None: not stacked), found once per model (its
+        policy, optimizer and options do not change while it trains)."""
+        if not learner.config.ppo.stacked_update:
+            return None
+        model = learner.model
+        if id(model) not in self._keys:
+            self._keys[id(model)] = stack_key(model)
+        return self._keys[id(model)]
 
     def prepare(self, learners: list[_Learner]) -> list[tuple[StackedUpdate, list[int]]]:
         """The stacks of the learners that are not done (built or rebuilt as needed), each
         with its learners' indices; the learners that are in none train by ``PPO.train``."""
         groups: dict[object, list[int]] = {}
         for c, learner in enumerate(learners):
-            key = stack_key(learner.model) if learner.config.ppo.stacked_update else None
+            key = self._key(learner)
             if not learner.done and key is not None:
                 groups.setdefault(key, []).append(c)
         wanted = {tuple(members) for members in groups.values()}

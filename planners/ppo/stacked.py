@@ -30,9 +30,10 @@ rollout and parameters.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -85,6 +86,20 @@ class UpdateStats:
     grad_norm: float
 
 
+def _flat_rows(idx: th.Tensor, n: int) -> th.Tensor:
+    """Rows ``idx`` (S, b) of each seed's n rows as indices into the seeds' rows one after the
+    other (S · n rows): s · n + idx[s, k], shape (S, b)."""
+    return idx + n * th.arange(idx.shape[0]).unsqueeze(1)
+
+
+def _take(t: th.Tensor, flat: th.Tensor) -> th.Tensor:
+    """``t[s, idx[s, k]]`` for every seed s and k (``flat`` from :func:`_flat_rows`), of t of
+    shape (S, n, ...): one ``index_select`` of whole rows (several times faster on the CPU than
+    the equivalent advanced indexing)."""
+    rows = t.reshape(-1, *t.shape[2:]).index_select(0, flat.reshape(-1))
+    return rows.reshape(*flat.shape, *t.shape[2:])
+
+
 @dataclass(frozen=True)
 class _Pass:
     """One forward pass of every seed's networks: what the hand-written backward needs.
@@ -107,13 +122,12 @@ class _Pass:
     log_std: th.Tensor
     value: th.Tensor
 
-    def rows(self, idx: th.Tensor) -> _Pass:
-        """The pass at the interactions ``idx`` (S, b) of each seed."""
-        seeds = th.arange(idx.shape[0]).unsqueeze(1)
-        return _Pass(self.obs[seeds, idx], [h[seeds, idx] for h in self.pi],
-                     [h[seeds, idx] for h in self.vf], self.mean[seeds, idx],
-                     self.log_std_raw[seeds, idx], self.log_std[seeds, idx],
-                     self.value[seeds, idx])  # fmt: skip
+    def rows(self, flat: th.Tensor) -> _Pass:
+        """The pass at the interactions ``flat`` (:func:`_flat_rows`) of each seed."""
+        return _Pass(_take(self.obs, flat), [_take(h, flat) for h in self.pi],
+                     [_take(h, flat) for h in self.vf], _take(self.mean, flat),
+                     _take(self.log_std_raw, flat), _take(self.log_std, flat),
+                     _take(self.value, flat))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -248,7 +262,10 @@ class _Products:
             attr = activation or "none"
             return self._stack([_onednn_linear(x[s], weight[s], bias[s], attr)
                                 for s in range(x.shape[0])], f"y:{key}")  # fmt: skip
-        y = th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+        if weight.shape[1] == 1:  # one output (the value): a batched product's bits depend on S
+            y = self._each(lambda x, w, b: th.addmm(b, x, w.t()), f"y:{key}", x, weight, bias)
+        else:
+            y = th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
         if activation == "relu":
             return y.relu_()
         return y.tanh_() if activation == "tanh" else y
@@ -260,14 +277,23 @@ class _Products:
                                 for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
         return th.bmm(g, weight)
 
-    def weight_grad(self, g: th.Tensor, x: th.Tensor) -> list[th.Tensor]:
-        """Per seed, ∂L/∂W = gᵀ·x in W's layout (out, in), from g (S, n, out), x (S, n, in)."""
+    def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
+        """∂L/∂W = gᵀ·x in W's layout, (S, out, in), from g (S, n, out), x (S, n, in)."""
         out, width = g.shape[2], x.shape[2]
         if self._large(out, width):
-            return [_onednn_linear(g[s].t(), x[s].t(), None, "none") for s in range(g.shape[0])]
+            return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
+                                for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
         if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
-            return list(th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous().unbind(0))
-        return list(th.bmm(g.transpose(1, 2), x).unbind(0))
+            return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
+        return th.bmm(g.transpose(1, 2), x)
+
+    def _each(self, product: Callable[..., th.Tensor], key: str, *args: th.Tensor) -> th.Tensor:
+        """``product`` of each seed's parts of ``args`` (each (S, ...)), stacked: one call a
+        seed, so that a seed's result does not depend on how many seeds the stack holds (a
+        batched product of one output column takes another kernel for one seed than for
+        several)."""
+        return self._stack([product(*(a[s] for a in args)) for s in range(args[0].shape[0])],
+                           key)  # fmt: skip
 
 
 def _onednn_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None, attr: str) -> th.Tensor:
@@ -381,6 +407,9 @@ class StackedUpdate:
         self._share = first.share_states
         self._released = False
         self._rollout: tuple[_Pass, tuple[tuple[int, int], ...]] | None = None
+        self._steps: list[th.Tensor] | None = None  # the shared step counts (see _step)
+        self._whole = [i for i, name in enumerate(names)  # Adam on the stacked tensors
+                       if self.params[name][0].numel() % _WHOLE_LANES == 0]  # fmt: skip
         self.reused_passes = 0  # first minibatches that took the rollout's own pass
 
     def _weights(self, name: str) -> tuple[th.Tensor, th.Tensor]:
@@ -390,21 +419,42 @@ class StackedUpdate:
         """All seeds' layer ``name``: y = x·Wᵀ + b, x (S, n, in) -> (S, n, out)."""
         return self._products.linear(x, *self._weights(name), None, name)
 
+    def _mlp(self, names: list[str], obs: th.Tensor) -> list[th.Tensor]:
+        """Every seed's hidden layers ``names`` on ``obs`` (S, n, obs_dim), each after its
+        activation."""
+        hidden: list[th.Tensor] = []
+        h = obs
+        for name in names:
+            h = self._products.linear(h, *self._weights(name), self._activation, name)
+            hidden.append(h)
+        return hidden
+
     def _forward(self, obs: th.Tensor) -> _Pass:
         """Every seed's networks on ``obs`` (S, n, obs_dim), keeping what the backward needs."""
         with th.no_grad():
-            hidden: dict[str, list[th.Tensor]] = {"pi": [], "vf": []}
-            for net, names in (("pi", self._pi), ("vf", self._vf)):
-                h = obs
-                for name in names:
-                    h = self._products.linear(h, *self._weights(name), self._activation, name)
-                    hidden[net].append(h)
-            mean = self._linear("action_net", hidden["pi"][-1])
+            pi, vf = self._mlp(self._pi, obs), self._mlp(self._vf, obs)
+            mean = self._linear("action_net", pi[-1])
             base = self.params["log_std"].detach().unsqueeze(1)
-            raw = base + self._linear("log_std_head", hidden["pi"][-1])
+            raw = base + self._linear("log_std_head", pi[-1])
             log_std = th.clamp(raw, *self._bounds)
-            value = self._linear("value_net", hidden["vf"][-1]).squeeze(-1)
-        return _Pass(obs, hidden["pi"], hidden["vf"], mean, raw, log_std, value)
+            value = self._linear("value_net", vf[-1]).squeeze(-1)
+        return _Pass(obs, pi, vf, mean, raw, log_std, value)
+
+    def values(self, obs: Sequence[th.Tensor]) -> list[th.Tensor]:
+        """Each seed's values V(s) at its own states ``obs[s]`` (n_s, obs_dim), shape (n_s,):
+        the critic alone, without gradients, one seed at a time (no padding to the others'
+        counts, so a seed's values do not depend on the other seeds)."""
+        out = []
+        with th.no_grad(), _unfilled():
+            for s, states in enumerate(obs):
+                h = states.unsqueeze(0)
+                for name in [*self._vf, "value_net"]:
+                    weight, bias = self._weights(name)
+                    activation = None if name == "value_net" else self._activation
+                    h = self._products.linear(h, weight[s : s + 1], bias[s : s + 1], activation,
+                                              name)  # fmt: skip
+                out.append(h[0, :, 0])
+        return out
 
     def outputs(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Mean action, log σ (eq. 6) and value of every seed's policy, without gradients.
@@ -432,7 +482,8 @@ class StackedUpdate:
         Returns:
             As :meth:`outputs`.
         """
-        out = self._forward(obs)
+        with _unfilled():
+            out = self._forward(obs)
         self._rollout = (out, self._versions())
         return out.mean, out.log_std, out.value
 
@@ -444,9 +495,9 @@ class StackedUpdate:
 
     def _backward(
         self, out: _Pass, g_mean: th.Tensor, g_log_std: th.Tensor, g_value: th.Tensor
-    ) -> list[list[th.Tensor]]:
-        """Per seed, the gradient of every parameter (``self._order``) from those of the
-        outputs.
+    ) -> dict[str, th.Tensor]:
+        """The gradient of every parameter (in ``self._order``), stacked over the seeds
+        (S, ...) as the parameters are, from those of the outputs.
 
         Args:
             out: the forward pass.
@@ -454,7 +505,7 @@ class StackedUpdate:
             g_log_std: ∂L/∂(log σ before the clamp), shape (S, n, action_dim).
             g_value: ∂L/∂V, shape (S, n).
         """
-        grads: dict[str, Sequence[th.Tensor]] = {"log_std": g_log_std.sum(1).unbind(0)}
+        grads: dict[str, th.Tensor] = {"log_std": g_log_std.sum(1)}
         latent = out.pi[-1]
         self._linear_grads("action_net", g_mean, latent, grads)
         self._linear_grads("log_std_head", g_log_std, latent, grads)
@@ -463,16 +514,16 @@ class StackedUpdate:
         self._mlp_grads(self._pi, out.obs, out.pi, g, grads)
         g_v = g_value.unsqueeze(-1)
         self._linear_grads("value_net", g_v, out.vf[-1], grads)
-        self._mlp_grads(self._vf, out.obs, out.vf, th.bmm(g_v, self._weights("value_net")[0]),
-                        grads)  # fmt: skip
-        return [[grads[name][s] for name in self._order] for s in range(self.size)]
+        g = self._products.input_grad(g_v, self._weights("value_net")[0], "value_net")
+        self._mlp_grads(self._vf, out.obs, out.vf, g, grads)
+        return {name: grads[name] for name in self._order}
 
     def _linear_grads(
-        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, Sequence[th.Tensor]]
+        self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, th.Tensor]
     ) -> None:
         """∂L/∂W = gᵀ·x (in W's layout) and ∂L/∂b = Σ g of layer ``name``, g (S, n, out)."""
-        grads[f"{name}.weight"] = self._products.weight_grad(g, x)
-        grads[f"{name}.bias"] = g.sum(1).unbind(0)
+        grads[f"{name}.weight"] = self._products.weight_grad(g, x, name)
+        grads[f"{name}.bias"] = g.sum(1)
 
     def _mlp_grads(
         self,
@@ -480,7 +531,7 @@ class StackedUpdate:
         obs: th.Tensor,
         hidden: list[th.Tensor],
         g: th.Tensor,
-        grads: dict[str, Sequence[th.Tensor]],
+        grads: dict[str, th.Tensor],
     ) -> None:
         """Back through an MLP from ∂L/∂(its output) ``g``; no gradient of the states."""
         for k in reversed(range(len(names))):
@@ -489,33 +540,33 @@ class StackedUpdate:
             if k:
                 g = self._products.input_grad(g, self._weights(names[k])[0], names[k])
 
-    def _rows(self, obs: th.Tensor, idx: th.Tensor, first: bool) -> _Pass:
-        """The forward pass at the minibatch ``idx`` (S, b) of the rollout states ``obs``: the
-        rollout's own pass when it still holds (``first`` minibatch of the update), else a new
-        one."""
+    def _rows(self, obs: th.Tensor, flat: th.Tensor, first: bool) -> _Pass:
+        """The forward pass at the minibatch ``flat`` (:func:`_flat_rows`) of the rollout states
+        ``obs``: the rollout's own pass when it still holds (``first`` minibatch of the update),
+        else a new one."""
         kept, self._rollout = self._rollout, None
         if (first and kept is not None and kept[1] == self._versions()
                 and kept[0].obs.shape == obs.shape and th.equal(kept[0].obs, obs)):  # fmt: skip
             self.reused_passes += 1
-            return kept[0].rows(idx)
-        return self._forward(obs[th.arange(self.size).unsqueeze(1), idx])
+            return kept[0].rows(flat)
+        return self._forward(_take(obs, flat))
 
     def _minibatch(
         self,
         obs: th.Tensor,
-        idx: th.Tensor,
+        flat: th.Tensor,
         first: bool,
         actions: th.Tensor,
         old_log_prob: th.Tensor,
         adv: th.Tensor,
         returns: th.Tensor,
         coefs: _Coefficients,
-    ) -> tuple[_Losses, list[list[th.Tensor]]]:
-        """The losses of one minibatch and, per seed, its gradient (``self._order``).
+    ) -> tuple[_Losses, dict[str, th.Tensor]]:
+        """The losses of one minibatch and its gradient (:meth:`_backward`).
 
         Args:
             obs: the rollout's states, shape (S, n_steps, obs_dim).
-            idx: the minibatch's interactions, shape (S, b).
+            flat: the minibatch's interactions (:func:`_flat_rows`), shape (S, b).
             first: the update's first minibatch (the rollout's pass may serve).
             actions: the minibatch's actions, shape (S, b, action_dim).
             old_log_prob: their log π at the rollout, shape (S, b).
@@ -524,7 +575,7 @@ class StackedUpdate:
             coefs: the seeds' clip ε, β, c_v.
         """
         if not self._share:
-            out = self._rows(obs, idx, first)
+            out = self._rows(obs, flat, first)
             mean, log_std, value = out.mean, out.log_std, out.value
             std = log_std.exp()  # torch's Normal, as DiagGaussianDistribution builds it
             diff = actions - mean
@@ -543,18 +594,18 @@ class StackedUpdate:
         # Once per distinct state of each seed's minibatch (padded to the largest count).
         self._rollout = None
         seeds = th.arange(self.size).unsqueeze(1)
-        parts = [distinct_states(o) for o in obs[seeds, idx]]
+        parts = [distinct_states(o) for o in _take(obs, flat)]
         width = max(d.shape[0] for d, _ in parts)
         rows = th.stack([th.cat([d, d[:1].expand(width - d.shape[0], -1)]) for d, _ in parts])
-        flat = (th.stack([inv for _, inv in parts]) + seeds * width).reshape(-1)
+        where = (th.stack([inv for _, inv in parts]) + seeds * width).reshape(-1)
         out = self._forward(rows)
         dim = out.mean.shape[-1]
-        mean = out.mean.reshape(-1, dim)[flat]
-        log_std = out.log_std.reshape(-1, dim)[flat]
-        value = out.value.reshape(-1)[flat].reshape(idx.shape)
+        mean = out.mean.reshape(-1, dim)[where]
+        log_std = out.log_std.reshape(-1, dim)[where]
+        value = out.value.reshape(-1)[where].reshape(old_log_prob.shape)
         flat_actions = actions.reshape(-1, dim)
-        log_prob = gaussian_log_prob(mean, log_std, flat_actions).reshape(idx.shape)
-        entropy = gaussian_entropy(log_std).reshape(idx.shape)
+        log_prob = gaussian_log_prob(mean, log_std, flat_actions).reshape(old_log_prob.shape)
+        entropy = gaussian_entropy(log_std).reshape(old_log_prob.shape)
         losses, g_log_prob, g_entropy, g_value = _head(log_prob, entropy, value, old_log_prob,
                                                        adv, returns, coefs)  # fmt: skip
         g_log_prob = g_log_prob.reshape(-1, 1)
@@ -564,7 +615,7 @@ class StackedUpdate:
 
         def scatter(g: th.Tensor) -> th.Tensor:  # the gathered rows' gradient, back to rows
             total = th.zeros(self.size * width, *g.shape[1:], dtype=g.dtype)
-            return total.index_add_(0, flat, g)
+            return total.index_add_(0, where, g)
 
         g_mean_rows = scatter(g_mean).reshape(out.mean.shape)
         g_log_std_rows = scatter(g_log_std).reshape(out.mean.shape)
@@ -577,29 +628,57 @@ class StackedUpdate:
         low, high = self._bounds
         return th.where((raw >= low) & (raw <= high), g, 0.0)
 
-    def _clip_gradients(self, grads: list[list[th.Tensor]], max_norm: th.Tensor) -> th.Tensor:
-        """Scale each seed's gradient ``grads[s]`` to a global norm of at most ``max_norm[s]``,
-        as ``clip_grad_norm_`` does per model; returns the norms before clipping (S,)."""
-        norms = th._foreach_norm([g for seed in grads for g in seed])
-        total = th.linalg.vector_norm(th.stack(norms).reshape(self.size, -1), dim=1)
-        coef = th.clamp(max_norm / (total + _CLIP_EPS), max=1.0)
-        for seed, c in zip(grads, coef, strict=True):
-            th._foreach_mul_(seed, c)
+    def _clip_gradients(self, grads: dict[str, th.Tensor], max_norm: th.Tensor) -> th.Tensor:
+        """Scale each seed's gradient (its rows of the stacked ``grads``) to a global norm of
+        at most ``max_norm[s]``, as ``clip_grad_norm_`` does per model (the norm of the
+        per-tensor norms); returns the norms before clipping (S,)."""
+        flat = [g.reshape(self.size, -1) for g in grads.values()]
+        norms = th.stack([th.linalg.vector_norm(g, dim=1) for g in flat], dim=1)  # (S, P)
+        total = th.linalg.vector_norm(norms, dim=1)
+        coef = th.clamp(max_norm / (total + _CLIP_EPS), max=1.0).unsqueeze(1)
+        for g in flat:
+            g.mul_(coef)
         return total
 
-    def _step(self, grads: list[list[th.Tensor]]) -> None:
+    def _step(self, grads: dict[str, th.Tensor]) -> None:
         """Each seed's Adam step (its optimizer's settings, learning rate and state).
 
-        When the seeds agree on the settings and the learning rate (the usual case), one call
-        of torch's Adam runs on every seed's parameters; else one call per seed."""
+        When the seeds agree on the settings and the learning rate (the usual case) and on
+        their step counts, one call of torch's Adam runs on the stacked tensors of every
+        parameter whose size per seed is a multiple of :data:`_WHOLE_LANES`, and one on the
+        seeds' own tensors of the others; else one call per seed on its own tensors. Either
+        way every element takes the same arithmetic (see :data:`_WHOLE_LANES`)."""
         groups = [p.optimizer.param_groups[0] for p in self._policies]
-        settings = {tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}
-        calls = [range(self.size)] if len(settings) == 1 else [[s] for s in range(self.size)]
-        for seeds in calls:
-            states = [st for s in seeds for st in self._states[s]]
-            _adam(groups[seeds[0]], [p for s in seeds for p in self._seed_params[s]],
-                  [g for s in seeds for g in grads[s]], [st["exp_avg"] for st in states],
-                  [st["exp_avg_sq"] for st in states], [st["step"] for st in states])  # fmt: skip
+        if self._steps is not None:
+            names = [self._order[i] for i in self._whole]
+            _adam(groups[0], [self.params[n].detach() for n in names], [grads[n] for n in names],
+                  [self.moments[n][0] for n in names], [self.moments[n][1] for n in names],
+                  self._steps)  # fmt: skip
+            rest = [i for i in range(len(self._order)) if i not in self._whole]
+            calls = [(list(range(self.size)), rest)]
+        else:
+            calls = [([s], list(range(len(self._order)))) for s in range(self.size)]
+        for seeds, items in calls:
+            if not items:
+                continue
+            states = [self._states[s][i] for s in seeds for i in items]
+            _adam(groups[seeds[0]], [self._seed_params[s][i] for s in seeds for i in items],
+                  [grads[self._order[i]][s] for s in seeds for i in items],
+                  [st["exp_avg"] for st in states], [st["exp_avg_sq"] for st in states],
+                  [st["step"] for st in states])  # fmt: skip
+
+    def _shared_steps(self) -> list[th.Tensor] | None:
+        """The Adam step counts of the stacked calls of :meth:`_step` (a copy of the seeds'
+        counts of each parameter in ``_whole``), when the seeds' optimizers agree on their
+        settings and learning rate and have taken the same number of steps; else None."""
+        groups = [p.optimizer.param_groups[0] for p in self._policies]
+        if len({tuple(g[k] for k in _ADAM_SETTINGS) for g in groups}) > 1:
+            return None
+        steps = th.stack([st["step"] for states in self._states for st in states])
+        steps = steps.reshape(self.size, -1)
+        if not bool((steps == steps[0]).all()):
+            return None
+        return [steps[0, i].clone() for i in self._whole]
 
     def train(self, permutations: Sequence[Sequence[NDArray]]) -> list[UpdateStats]:
         """One PPO update of every model on its ``rollout_buffer`` (``PPO.train``'s rule).
@@ -617,14 +696,11 @@ class StackedUpdate:
         """
         if self._released:
             raise RuntimeError("the stacked update was released")
-        fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
-        th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
         self._products.reuse = True  # one minibatch's products at a time
         try:
-            with th.no_grad():
+            with th.no_grad(), _unfilled():
                 return self._train(permutations)
         finally:
-            th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
             self._products.reuse = False
             self._rollout = None
 
@@ -652,23 +728,24 @@ class StackedUpdate:
             vf_coef=th.tensor([float(m.vf_coef) for m in models], dtype=th.float32),
         )
         max_norm = th.tensor([float(m.max_grad_norm) for m in models], dtype=th.float32)
-        seeds = th.arange(self.size).unsqueeze(1)
         batch = first.batch_size
         logs: list[_Losses] = []
         kl: list[th.Tensor] = []
         norm = th.zeros(self.size)
+        self._steps = _shared = self._shared_steps()
         for epoch in range(first.n_epochs):
             order = th.as_tensor(np.stack([np.asarray(p[epoch]) for p in permutations]))
             kl = []
             for start in range(0, n, batch):
                 idx = order[:, start : start + batch]
-                adv = advantages[seeds, idx]
+                flat = _flat_rows(idx, n)
+                adv = _take(advantages, flat)
                 if first.normalize_advantage and adv.shape[1] > 1:
                     adv = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True)
                                                                + _ADVANTAGE_EPS)  # fmt: skip
                 losses, grads = self._minibatch(
-                    obs, idx, epoch == start == 0, actions[seeds, idx],
-                    old_log_prob[seeds, idx], adv, returns[seeds, idx], coefs,
+                    obs, flat, epoch == start == 0, _take(actions, flat),
+                    _take(old_log_prob, flat), adv, _take(returns, flat), coefs,
                 )  # fmt: skip
                 logs.append(losses)
                 kl.append(losses.approx_kl)
@@ -676,6 +753,11 @@ class StackedUpdate:
                 self._step(grads)
             for m in models:
                 m._n_updates += 1
+        if _shared is not None:  # the shared counts back into every seed's optimizer state
+            for states in self._states:
+                for i, step in zip(self._whole, _shared, strict=True):
+                    states[i]["step"].copy_(step)
+        self._steps = None
 
         def mean_of(key: str) -> list[float]:
             return th.stack([getattr(x, key) for x in logs]).double().mean(0).tolist()
@@ -702,6 +784,19 @@ class StackedUpdate:
                 for key in ("exp_avg", "exp_avg_sq"):
                     state[key] = state[key].clone()
         self._released = True
+
+
+@contextlib.contextmanager
+def _unfilled() -> Iterator[None]:
+    """Switches off torch's filling of uninitialised memory (``use_deterministic_algorithms``
+    turns it on; a debugging aid, about 18 % of the step): every tensor the step and the
+    passes read is written first."""
+    fill = th.utils.deterministic.fill_uninitialized_memory  # type: ignore[attr-defined]
+    th.utils.deterministic.fill_uninitialized_memory = False  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        th.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
 
 
 def _relu_backward(grad: th.Tensor, out: th.Tensor) -> th.Tensor:
@@ -733,6 +828,12 @@ def _log(model: PPO, stats: UpdateStats, buffer: object, clip_range: float) -> N
     record("train/n_updates", model._n_updates, exclude="tensorboard")
     record("train/clip_range", clip_range)
 
+
+_WHOLE_LANES = 64
+"""A parameter whose size per seed is a multiple of this takes Adam on the stacked tensor: each
+seed's part then starts and ends on a whole vector of any CPU's width (up to 64 floats), so
+torch's kernel treats every element as in the seed's own tensor (its scalar tail, which may
+round differently, never holds a seed's element in one call and not in the other)."""
 
 _ADAM_SETTINGS = ("lr", "betas", "eps", "weight_decay", "maximize", "foreach", "fused",
                   "decoupled_weight_decay")  # fmt: skip
