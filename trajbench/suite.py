@@ -33,7 +33,7 @@ from trajbench.executors import Executor
 from trajbench.experiment import ExperimentConfig
 from trajbench.metrics.catalogue import RAD_TO_DEG
 from trajbench.report.data import BASELINE_PLANNER, OK_STATUS, load_report_data
-from trajbench.report.runset import RunSet, build_run_set
+from trajbench.report.runset import build_run_set, jerk_scores
 from trajbench.report.stats import bootstrap_interval
 from trajbench.runner import run_or_reuse
 from trajbench.store import RESULTS_FILE, ResultsStore
@@ -231,18 +231,6 @@ def _paired_subject_interval(diff: pd.Series) -> tuple[float, float]:
     return bootstrap_interval(per_subject.to_numpy(dtype=float))
 
 
-def _jerk_scores(run_set: RunSet, label: str) -> pd.Series:
-    """Per trial, 100 (J_quintic - J) / (J_quintic - J_opt): 0 at quintic, 100 at the eq. 14
-    optimum of the keypoints at their times (quintic's jerk cost over its ratio)."""
-    j = run_set.series(label, "jerk_cost", "all")
-    jq = run_set.series(BASELINE_PLANNER, "jerk_cost", "all")
-    ratio = run_set.series(BASELINE_PLANNER, "jerk_cost_ratio", "all")
-    optimum = jq / ratio
-    span = jq - optimum
-    score = 100.0 * (jq - j) / span.where(span.abs() > 1e-12 * jq.abs())
-    return score.dropna()
-
-
 def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResult:
     """The leaderboard rows of one task's experiment."""
     data = load_report_data(store, experiment_id)
@@ -259,7 +247,7 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
                 continue
             if col.key == "jerk_score":
                 values = (
-                    _jerk_scores(run_set, label)
+                    jerk_scores(run_set, label)
                     if BASELINE_PLANNER in run_set.labels
                     else pd.Series(dtype=float)
                 )

@@ -305,8 +305,10 @@ def best(config: SweepConfig, results: list[PointResult]) -> PointResult | None:
 
 
 def report(config: SweepConfig, results: list[PointResult]) -> str:
-    """A text table of every point and the best one, with spread."""
-    unit = f"{config.objective}[{config.objective_joint}]"
+    """A text table of every point and the best one, with spread; the objective is named with
+    its SI unit (the stored values are SI)."""
+    si = spec(config.objective).unit
+    unit = f"{config.objective}[{config.objective_joint}]" + (f" [{si}]" if si != "1" else "")
     lines = [f"sweep {config.name}: {len(results)} points, objective {unit} ({config.direction})"]
     for r in results:
         params = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"

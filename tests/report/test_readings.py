@@ -185,7 +185,7 @@ def test_claims_table_rows(claims: list[ClaimResult]) -> None:
     r3_jerk = next(r for r in table.rows if r[:2] == ("R3 (mujoco)", "jerk SD"))
     assert r3_jerk[2:4] == ("-70.65%", "-72.3%"), "the text's and the tables' figure"
     assert r3_jerk[4].startswith("-50.0% ± ") and r3_jerk[5] == "[-50.0, -50.0]"
-    assert r3_jerk[6] == str(len(TRIALS)) and r3_jerk[7] == REDUCTION
+    assert r3_jerk[6] == f"{len(TRIALS)} (2 subjects)" and r3_jerk[7] == REDUCTION
     learning = expected_pct("R3", "ppo", "spline")
     assert r3_jerk[8] == f"{learning:+.1f}% [{learning:+.1f}, {learning:+.1f}]"
     assert r3_jerk[9:] == (NOT_HELD, NOT_HELD)
@@ -206,7 +206,8 @@ def test_the_paper_values_are_shown_as_printed(claims: list[ClaimResult]) -> Non
     assert rows[("jerk SD", "paper, change [%]")] == (
         "-74.3%", "-60.0%", "-73.0%", "-81.9%", "-72.3% (Tables 2/3); -70.65% (text)")  # fmt: skip
     ours = rows[("jerk SD", "ours, paired change ± SD [%]")]
-    assert ours[-1].startswith("-50.0% ± ") and ours[-1].endswith(f"n = {len(TRIALS)}")
+    assert ours[-1].startswith("-50.0% ± ")
+    assert ours[-1].endswith(f"n = {len(TRIALS)} (2 subjects)")
 
 
 def test_printed_tables_are_the_papers() -> None:
@@ -249,8 +250,8 @@ def test_a_reading_that_reproduces_is_named(tmp_path: Path) -> None:
     assert_allclose(by[("R2", "std_q")].mean_pct, expected_pct("R2", "ppo", "quintic", scales),
                     atol=PCT_TOL)  # fmt: skip
     assert content.claims_summary.startswith(
-        "Reproduced in direction and size (all three claims): R3 (mujoco)."
-    )
+        "[ppo profile quick] Reproduced in direction and size (all three claims): R3 (mujoco)."
+    ), "the caveat of a non-paper profile opens the verdicts"
     assert by[("R1", "std_q")].direction == "no clear change"
     assert by[("R3", "std_q")].learning is None, "no spline ran: nothing to say on the learning"
 

@@ -91,14 +91,19 @@ def test_verdict_needs_the_interval_on_the_claims_side() -> None:
     assert verdict((float("nan"), float("nan")), -70.65) == NOT_MEASURED
 
 
-def test_claims_not_measured_without_ppo(tmp_path: Path) -> None:
+def test_no_claims_check_and_no_table4_without_their_runs(tmp_path: Path) -> None:
+    """Without ppo runs the API says 'not measured', and the report has no claims check (no
+    page of claims not measured) and no Table 4 (no ablation ran)."""
     db = build_fake_db(tmp_path, planners=("quintic", "spline"), ablation=False)
     with ResultsStore(db) as store:
         results = check_claims(build_run_set(load_report_data(store)))
     assert [r.verdict for r in results] == [NOT_MEASURED] * 3 * len(HEADLINE_CLAIMS)
-    md = write_report(db).with_suffix(".md").read_text()
-    assert "not measured: no runs of ppo in the comparison" in md
-    assert "not measured: no mujoco metrics stored" not in md, "the fakes are validated"
+    html_path = write_report(db)
+    md = html_path.with_suffix(".md").read_text()
+    html = html_path.read_text()
+    assert "not measured" not in md and "## Claims check" not in md
+    assert 'id="claims"' not in html and 'id="table-table4"' not in html
+    assert "Table 4: the paper's reward ablation" not in md
 
 
 def test_percent_change_uses_the_trials_both_planned(tmp_path: Path) -> None:
@@ -130,12 +135,12 @@ def test_sd_table_is_in_degrees_with_the_paper_row(content: ReportContent) -> No
     assert table2[0] == "paper, ppo (Table 2)" and table3[0] == "paper, quintic (Table 3)"
     assert table2[2:6] == tuple(fmt(np.rad2deg(v)) for v in (0.03, 0.04, 0.21, 0.08)), "deg"
     assert table3[2:6] == tuple(fmt(np.rad2deg(v)) for v in (0.08, 0.09, 0.44, 0.21))
-    assert table2[-2:] == ("-58.1%", "-58.1%"), "the text's average and the tables' average"
+    assert table2[-2:] == ("-58.1% (text); -58.1% (Tables 2/3)", "–"), "no % in the interval"
     jerk = next(t for t in content.sd_tables if t.id == "table-std_jerk")
-    assert jerk.rows[-2][-2:] == ("-70.65%", "-72.3%"), "the tables' jerk average is not the text's"
+    assert jerk.rows[-2][-2:] == ("-70.65% (text); -72.3% (Tables 2/3)", "–"), "they differ"
     assert "Tables 2 and 3" in jerk.note
     accel = next(t for t in content.sd_tables if t.id == "table-std_qdd")
-    assert accel.rows[-2][-2:] == ("not stated", "-71.8%")
+    assert accel.rows[-2][-2:] == ("not stated (text); -71.8% (Tables 2/3)", "–")
 
 
 def test_ablation_table(content: ReportContent, tmp_path: Path) -> None:
@@ -174,27 +179,30 @@ def test_ablation_labels() -> None:
 
 def test_table4_stands_beside_the_ablation(content: ReportContent) -> None:
     """The printed rows, and this run's beside them: the stage's runs, the final reward (mean of
-    each curve's last 10 % of episodes, over runs) and the jerk SD of J3, in SI units."""
-    rows = {r[0]: r for r in content.table4.rows}
-    assert [r[:4] for r in content.table4.rows] == [
-        ("tracking only", "15.2", "45.8", "0.008"),
-        ("+ smoothness and jerk", "18.5", "19.5", "0.012"),
-        ("+ velocity barrier", "19.1", "18.9", "0.011"),
-        ("full model (+ keypoints)", "19.8", "18.2", "0.007"),
+    each curve's last 10 % of episodes, over runs) and the jerk SD of J3, in the report's units
+    (degrees), six columns so that it fits a printed page."""
+    table = content.table4
+    assert table is not None and len(table.columns) == 6
+    assert table.columns[3] == "jerk SD J3 [deg/s^3]: paper / ours"
+    rows = {r[0]: r for r in table.rows}
+    paper = [(r[0], *(c.split(" / ")[0] for c in r[2:5])) for r in table.rows]
+    deg = np.rad2deg
+    assert paper == [
+        ("tracking only", "15.2", fmt(deg(45.8)), fmt(deg(0.008))),
+        ("+ smoothness and jerk", "18.5", fmt(deg(19.5)), fmt(deg(0.012))),
+        ("+ velocity barrier", "19.1", fmt(deg(18.9)), fmt(deg(0.011))),
+        ("full model (+ keypoints)", "19.8", fmt(deg(18.2)), fmt(deg(0.007))),
     ]
-    assert rows["tracking only"][4] == "ppo-ablation-tracking"
-    assert rows["full model (+ keypoints)"][4] == "ppo", "the full reward is the method"
-    assert rows["+ velocity barrier"][4].startswith("no ") and rows["+ velocity barrier"][5] == "–"
+    assert rows["tracking only"][1] == "ppo-ablation-tracking"
+    assert rows["full model (+ keypoints)"][1] == "ppo", "the full reward is the method"
+    assert rows["+ velocity barrier"][1].startswith("no ") and rows["+ velocity barrier"][5] == "–"
     episodes = np.arange(REWARD_EPISODES)
     last = -50 + 45 * (1 - np.exp(-episodes[-REWARD_EPISODES // 10 :] / 10.0))
     finals = np.array([last.mean() + seed for _trial in TRIALS for seed in (0, 1)])
-    assert (
-        rows["full model (+ keypoints)"][5] == f"{fmt(finals.mean())} ± {fmt(finals.std(ddof=1))}"
-    )
-    jerk_j3 = QUINTIC_PER_JOINT["std_jerk"][2] * 0.25 * (1.0 + 0.1 * np.arange(len(TRIALS)))
-    assert (
-        rows["full model (+ keypoints)"][6] == f"{fmt(jerk_j3.mean())} ± {fmt(jerk_j3.std(ddof=1))}"
-    )
+    full = rows["full model (+ keypoints)"]
+    assert full[2] == f"19.8 / {fmt(finals.mean())} ± {fmt(finals.std(ddof=1))}"
+    jerk_j3 = deg(QUINTIC_PER_JOINT["std_jerk"][2] * 0.25 * (1.0 + 0.1 * np.arange(len(TRIALS))))
+    assert full[3].endswith(f" / {fmt(jerk_j3.mean())} ± {fmt(jerk_j3.std(ddof=1))}")
 
 
 def test_failures_and_runs_tables(content: ReportContent) -> None:
@@ -271,7 +279,10 @@ def test_report_files_are_self_contained(fake_db: Path, tmp_path: Path) -> None:
             assert f'href="figures/{fig_id}.{fmt_}"' not in html
     assert "0123abc" in html and "testhost" in html, "provenance: commit and host"
     md = (tmp_path / "out" / "report.md").read_text()
-    assert "| R1 (plan) | jerk SD | -70.65% | -72.3% | -75.0% ± 0 | [-75.0, -75.0] | 3 |" in md
+    assert (
+        "| R1 (plan) | jerk SD | -70.65% | -72.3% | -75.0% ± 0 | [-75.0, -75.0] | 3 (2 subjects) |"
+        in md
+    )
     assert "held" in md and "Failures by status" in md
 
 

@@ -15,6 +15,7 @@ from trajbench.errors import InputError
 from trajbench.report.data import load_report_data
 from trajbench.report.runset import build_run_set, paired_comparison
 from trajbench.report.stats import (
+    N_RESAMPLES,
     bootstrap_interval,
     holm,
     percent_change,
@@ -98,11 +99,13 @@ def test_summary_and_holm_family() -> None:
     trials = ("a", "b", "c", "d", "e")
     s = summarize_change("1", trials, [2, 4, 6, 8, 10], [1, 2, 3, 4, 5])
     assert s.n == 5 and s.mean == 100.0 and s.sd == 0.0 and s.ci == (100.0, 100.0)
-    assert_allclose(s.p_value, 2 / 32, atol=P_TOL)
+    smallest = 2 / (N_RESAMPLES + 1)
+    assert_allclose(s.p_value, smallest, atol=P_TOL, err_msg="no resample mean reaches 0")
     assert s.side_of(50.0) == "above" and s.side_of(100.0) == "across"
     t = summarize_change("2", trials, [1, 2, 3, 4, 5], [2, 4, 6, 8, 10])
     family = with_holm([s, t])
-    assert_allclose([f.p_holm for f in family], [4 / 32, 4 / 32], atol=P_TOL)
+    assert_allclose([f.p_holm for f in family], [2 * smallest] * 2, atol=P_TOL)
+    assert [f.holm_family for f in family] == [2, 2]
 
 
 def test_run_set_pairs_only_trials_where_every_run_is_ok(tmp_path: Path) -> None:

@@ -19,12 +19,15 @@ def write_report(
     *,
     units: str = "deg",
     formats: str | Sequence[str] = DEFAULT_FORMATS,
+    baseline: str = "quintic",
 ) -> Path:
     """Write ``report.html``, ``report.md`` and the figure files (SVG unless ``formats`` asks
-    for others, e.g. ``"svg,pdf,png"``); see :func:`trajbench.report.writer.write_report`."""
+    for others, e.g. ``"svg,pdf,png"``), comparing every planner against ``baseline``; see
+    :func:`trajbench.report.writer.write_report`."""
     from trajbench.report.writer import write_report as _write  # matplotlib loads on first use
 
-    return _write(db_path, out_dir, experiment_id, units=units, formats=formats)
+    return _write(db_path, out_dir, experiment_id, units=units, formats=formats,
+                  baseline=baseline)  # fmt: skip
 
 
 __all__ = ["write_report"]

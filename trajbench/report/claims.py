@@ -39,17 +39,29 @@ from trajbench.report.paper import (
     HEADLINE_CLAIMS,
     HEADLINE_SOURCE,
     TABLE_23_DECIMALS,
+    TABLE_METRICS,
     HeadlineClaim,
     printed,
 )
 from trajbench.report.runset import PLAN_SOURCE, PairedComparison, RunSet, paired_comparison
 from trajbench.report.stats import CONFIDENCE, ChangeSummary
-from trajbench.report.tables import DASH, Table, drive_note, fmt, fmt_ci, fmt_pct, paper_pct
+from trajbench.report.tables import (
+    DASH,
+    Table,
+    drive_note,
+    fmt,
+    fmt_pct,
+    interval_cell,
+    paper_pct,
+    trials_cell,
+)
 
 HELD = "held"
 NOT_HELD = "not held"
 UNDECIDED = "undecided"
 NOT_MEASURED = "not measured"
+NO_INTERVAL = "no interval (1 trial)"
+NO_CLAIM = "no claim"
 
 REDUCTION = "fall"
 INCREASE = "rise"
@@ -181,6 +193,11 @@ class ClaimResult:
             object.__setattr__(self, name, arr)
 
     @property
+    def is_claim(self) -> bool:
+        """False for a row of Tables 2/3 the text states no figure of (acceleration SD)."""
+        return bool(np.isfinite(self.claim.change_pct))
+
+    @property
     def mean(self) -> ChangeSummary | None:
         """The mean-of-joints summary of ``ppo`` vs ``quintic`` (None: not measured)."""
         return self.change.mean if self.change is not None else None
@@ -211,7 +228,7 @@ class ClaimResult:
     def direction(self) -> str:
         """``fall`` when the interval lies below 0, ``rise`` above, else ``no clear change``
         (``not measured`` without an interval)."""
-        return direction(self.ci)
+        return direction(self.ci, self.n_trials)
 
     @property
     def reproduced(self) -> bool:
@@ -220,21 +237,26 @@ class ClaimResult:
         return self.direction == REDUCTION and self.verdict in (HELD, UNDECIDED)
 
 
-def verdict(ci: tuple[float, float], paper_pct: float) -> str:
+def verdict(ci: tuple[float, float], paper_pct: float, n_trials: int | None = None) -> str:
     """The verdict on a reduction claim from the interval of the measured change.
 
     Args:
         ci: the bootstrap interval (low, high) of the measured mean % change (NaN: not
             measured).
-        paper_pct: the paper's % change (negative for a reduction).
+        paper_pct: the paper's % change (negative for a reduction; NaN: the paper states
+            none).
+        n_trials: the paired trials (1: measured, but no interval).
 
     Returns:
         ``held`` when ``high <= paper``, ``not held`` when ``low > paper``, ``undecided`` when
-        the interval contains the paper's figure, ``not measured`` without an interval.
+        the interval contains the paper's figure, ``no interval (1 trial)`` with one trial,
+        ``not measured`` without an interval, ``no claim`` without a figure of the paper.
     """
+    if not np.isfinite(paper_pct):
+        return NO_CLAIM
     low, high = ci
     if not (np.isfinite(low) and np.isfinite(high)):
-        return NOT_MEASURED
+        return NO_INTERVAL if n_trials == 1 else NOT_MEASURED
     if high <= paper_pct:
         return HELD
     if low > paper_pct:
@@ -242,12 +264,12 @@ def verdict(ci: tuple[float, float], paper_pct: float) -> str:
     return UNDECIDED
 
 
-def direction(ci: tuple[float, float]) -> str:
-    """``fall`` (interval below 0), ``rise`` (above 0), ``no clear change`` (across), or ``not
-    measured`` (no interval)."""
+def direction(ci: tuple[float, float], n_trials: int | None = None) -> str:
+    """``fall`` (interval below 0), ``rise`` (above 0), ``no clear change`` (across), ``no
+    interval (1 trial)``, or ``not measured`` (no interval)."""
     low, high = ci
     if not (np.isfinite(low) and np.isfinite(high)):
-        return NOT_MEASURED
+        return NO_INTERVAL if n_trials == 1 else NOT_MEASURED
     if high < 0:
         return REDUCTION
     if low > 0:
@@ -268,10 +290,20 @@ def _compare(run_set: RunSet | None, metric: str, baseline: str) -> PairedCompar
     return c if c.mean is not None and c.mean.n else None
 
 
+ACCELERATION_ROW = HeadlineClaim("std_qdd", "acceleration SD", float("nan"))
+"""Tables 2/3's acceleration rows, which the text states no reduction of: shown beside the
+claims per joint (so that the printed tables appear in full), with no verdict."""
+
+
+TABLE_ROWS: tuple[HeadlineClaim, ...] = (*HEADLINE_CLAIMS, ACCELERATION_ROW)
+"""Every row of Tables 2/3: the headline claims and the acceleration row."""
+
+
 def check_claims(
     plan: RunSet,
     executed: Mapping[str, RunSet] | None = None,
     reference: str = LEARNING_REFERENCE,
+    rows: Sequence[HeadlineClaim] = HEADLINE_CLAIMS,
 ) -> list[ClaimResult]:
     """Every headline claim under every reading (R1 on the plan, R2 and R3 on each executed
     source), reading by reading.
@@ -280,16 +312,19 @@ def check_claims(
         plan: the planned motion's run set.
         executed: per executed source (``mujoco``, ``link``), its run set.
         reference: the planner whose plan ``ppo`` corrected (:func:`learning_reference`).
+        rows: the claims checked; :data:`TABLE_ROWS` adds the acceleration row, measured
+            without a verdict (``ClaimResult.is_claim`` tells them apart).
     """
     results = []
     for rs in reading_sets(plan, executed or {}):
-        for claim in HEADLINE_CLAIMS:
+        for claim in rows:
             metric = rs.reading.metric(claim.metric)
             change = _compare(rs.run_set, metric, BASELINE_PLANNER)
             ci = change.mean.ci if change is not None and change.mean else (np.nan, np.nan)
+            n = change.mean.n if change is not None and change.mean else 0
             rules = tuple(
                 (rule, c)
-                for rule in BASELINE_RULES
+                for rule in (BASELINE_RULES if np.isfinite(claim.change_pct) else ())
                 if (c := _compare(rs.run_set, metric, rule)) is not None
             )
             results.append(
@@ -303,8 +338,10 @@ def check_claims(
                     learning=_compare(rs.run_set, metric, reference),
                     learning_reference=reference,
                     rules=rules,
-                    verdict=verdict(ci, claim.change_pct),
-                    verdict_tables=verdict(ci, claim.tables_pct),
+                    verdict=verdict(ci, claim.change_pct, n),
+                    verdict_tables=verdict(ci, claim.tables_pct, n)
+                    if np.isfinite(claim.change_pct)
+                    else NO_CLAIM,
                 )
             )
     return results
@@ -321,7 +358,7 @@ def _change_cell(c: PairedComparison | None) -> str:
     """``-66.0% [-66.9, -65.3]`` of a comparison's mean of joints."""
     if c is None or c.mean is None:
         return DASH
-    return f"{fmt_pct(c.mean.mean)} {fmt_ci(c.mean.ci)}"
+    return f"{fmt_pct(c.mean.mean)} {interval_cell(c.mean)}"
 
 
 def _why_not_measured(rs: ReadingSet, metric: str) -> str:
@@ -335,14 +372,28 @@ def _why_not_measured(rs: ReadingSet, metric: str) -> str:
     return "no common trial"
 
 
-def claims_table(results: Sequence[ClaimResult]) -> Table:
-    """The claims check as one table: a row per reading and claim."""
+def _caveated(text: str, caveat: str) -> str:
+    return f"{text} [{caveat}]" if caveat else text
+
+
+def claims_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
+    """The claims check as one table: a row per reading and claim (the acceleration rows,
+    which the text claims nothing of, are in the per-joint tables only).
+
+    Args:
+        results: :func:`check_claims`'s.
+        caveat: what every verdict must be read with (synthetic data, a non-paper training
+            profile), set beside each verdict; empty: none.
+    """
+    results = [r for r in results if r.is_claim]
     reference = results[0].learning_reference if results else LEARNING_REFERENCE
     rows = []
     for r in results:
         v, vt = r.verdict, r.verdict_tables
         if v == NOT_MEASURED:
             v = f"{NOT_MEASURED}: {_why_not_measured(r.reading, r.metric)}"
+        else:
+            v, vt = _caveated(v, caveat), _caveated(vt, caveat)
         rows.append(
             (
                 r.reading.label,
@@ -350,8 +401,8 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
                 paper_pct(r.claim.change_pct),
                 fmt_pct(r.claim.tables_pct),
                 _mean_cell(r.mean),
-                fmt_ci(r.ci),
-                str(r.n_trials),
+                interval_cell(r.mean),
+                trials_cell(r.mean),
                 r.direction,
                 _change_cell(r.learning),
                 vt,
@@ -363,7 +414,8 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
         + "; ".join(f"{rd.key}, the SDs of the {rd.title}" for rd in READINGS)
         + f". Measured: {PAPER_PLANNER} vs {BASELINE_PLANNER} on the trials of the reading's run"
         " set, paired per trial: the mean over the trials of each trial's mean % change over the"
-        f" four joints ± its SD over the trials, with its {CONFIDENCE:.0%} bootstrap interval."
+        f" four joints ± its SD over the trials, with its {CONFIDENCE:.0%} subject-clustered"
+        " bootstrap interval (subjects resampled, then trials within them; docs/report.md)."
         " Held: the whole interval at or below the paper's figure; not held: the whole interval"
         " above it; undecided: the interval contains it. Direction: the interval below 0 (fall),"
         " above 0 (rise) or across it. Learning: what the learning adds,"
@@ -379,7 +431,7 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
             "paper, Tables 2/3 [%]",
             f"{PAPER_PLANNER} vs {BASELINE_PLANNER}, mean of joints ± SD [%]",
             f"{CONFIDENCE:.0%} interval [%]",
-            "trials",
+            "trials (subjects)",
             "direction",
             f"learning: {PAPER_PLANNER} vs {reference} [%] [interval]",
             "verdict (Tables 2/3)",
@@ -392,8 +444,10 @@ def claims_table(results: Sequence[ClaimResult]) -> Table:
     )
 
 
-def rules_table(results: Sequence[ClaimResult]) -> Table:
-    """Each claim against every variant of the quintic baseline that ran (columns), per reading."""
+def rules_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
+    """Each claim against every variant of the quintic baseline that ran (columns), per
+    reading; ``caveat`` as in :func:`claims_table`."""
+    results = [r for r in results if r.is_claim]
     rules = [b for b in BASELINE_RULES if any(b == name for r in results for name, _ in r.rules)]
     rows = []
     for r in results:
@@ -404,7 +458,8 @@ def rules_table(results: Sequence[ClaimResult]) -> Table:
             if c is None or c.mean is None:
                 cells.append(DASH)
                 continue
-            cells.append(f"{_change_cell(c)} {verdict(c.mean.ci, r.claim.change_pct)}")
+            said = verdict(c.mean.ci, r.claim.change_pct, c.mean.n)
+            cells.append(f"{_change_cell(c)} {_caveated(said, caveat)}")
         rows.append((r.reading.label, r.claim.quantity, paper_pct(r.claim.change_pct), *cells))
     note = (
         "The paper does not say how its fifth-order polynomial sets the velocities and"
@@ -439,35 +494,38 @@ def detail_tables(results: Sequence[ClaimResult]) -> list[Table]:
     for r in results:
         by_reading.setdefault(r.reading.label, []).append(r)
     for label, rows_of in by_reading.items():
+        rows_of.sort(key=lambda r: TABLE_METRICS.index(r.claim.metric))
         rs = rows_of[0].reading
         rows: list[tuple[str, ...]] = []
         for r in rows_of:
             unit = _si_unit(r.claim.metric)
             q = r.claim.quantity
             paper_change = r.claim.paper_ppo / r.claim.paper_quintic * 100.0 - 100.0
+            text = paper_pct(r.claim.change_pct) if r.is_claim else "not stated"
             rows += [
                 (q, f"paper, ppo (Table 2) [{unit}]", *(_printed(v) for v in r.claim.paper_ppo),
                  DASH),
                 (q, f"paper, quintic (Table 3) [{unit}]",
                  *(_printed(v) for v in r.claim.paper_quintic), DASH),
                 (q, "paper, change [%]", *(fmt_pct(v) for v in paper_change),
-                 f"{fmt_pct(r.claim.tables_pct)} (Tables 2/3);"
-                 f" {paper_pct(r.claim.change_pct)} (text)"),
+                 f"{fmt_pct(r.claim.tables_pct)} (Tables 2/3); {text} (text)"),
                 (q, f"ours, {PAPER_PLANNER} [{unit}]", *(fmt(v) for v in r.ours_ppo), DASH),
                 (q, f"ours, {BASELINE_PLANNER} [{unit}]", *(fmt(v) for v in r.ours_baseline),
                  DASH),
                 (q, "ours, paired change ± SD [%]",
                  *(_mean_cell(s) for s in (r.change.joints if r.change else [None] * 4)),
-                 f"{_mean_cell(r.mean)} {fmt_ci(r.ci)}, n = {r.n_trials}"),
+                 f"{_mean_cell(r.mean)} {interval_cell(r.mean)}, n = {trials_cell(r.mean)}"),
             ]  # fmt: skip
         what = rs.reading.title
         note = (
             f"{rs.reading.key}: the SDs of the {what}"
             + (f" ({rs.source})" if rs.reading.executed else "")
-            + f", metric {rows_of[0].metric} and its kin; SI units as in the paper. Ours: the"
+            + f", metric {rows_of[0].metric} and its kin: the rows of Tables 2/3 in full (angle,"
+            " velocity, acceleration, jerk; the text claims no acceleration figure); SI units as"
+            " in the paper. Ours: the"
             " mean over the trials of the run set (a trial's value is the mean over its seeds);"
             " paired change: per trial 100 (x - b) / b, mean ± SD over the trials; last column"
-            f" the mean of joints with its {CONFIDENCE:.0%} bootstrap interval."
+            f" the mean of joints with its {CONFIDENCE:.0%} subject-clustered bootstrap interval."
         )
         if rs.run_set is not None:
             note += f" {rs.run_set.describe()}"
@@ -487,23 +545,30 @@ def detail_tables(results: Sequence[ClaimResult]) -> list[Table]:
     return tables
 
 
-def reproduction_summary(results: Sequence[ClaimResult]) -> str:
+def reproduction_summary(results: Sequence[ClaimResult], caveat: str = "") -> str:
     """Which reading, if any, reproduces the paper's direction and size, in one paragraph.
 
     A claim is reproduced under a reading when its interval lies below 0 and reaches the text's
     figure (held or undecided). The closest reading is the measured one whose changes lie, on
-    average over the claims, nearest the text's figures (in percentage points).
+    average over the claims, nearest the text's figures (in percentage points). ``caveat``
+    (synthetic data, a non-paper profile) opens the paragraph.
     """
     by_reading: dict[str, list[ClaimResult]] = {}
     for r in results:
-        by_reading.setdefault(r.reading.label, []).append(r)
+        if r.is_claim:
+            by_reading.setdefault(r.reading.label, []).append(r)
     parts = []
     distance: dict[str, float] = {}
     full: list[str] = []
+    single: list[str] = []
     for label, rows in by_reading.items():
-        measured = [r for r in rows if r.verdict != NOT_MEASURED]
+        measured = [r for r in rows if r.verdict not in (NOT_MEASURED, NO_INTERVAL)]
         if not measured:
-            parts.append(f"{label}: not measured")
+            if any(r.verdict == NO_INTERVAL for r in rows):
+                single.append(label)
+                parts.append(f"{label}: {NO_INTERVAL}, no verdict")
+            else:
+                parts.append(f"{label}: not measured")
             continue
         n_ok = sum(r.reproduced for r in measured)
         if n_ok == len(HEADLINE_CLAIMS):
@@ -514,15 +579,21 @@ def reproduction_summary(results: Sequence[ClaimResult]) -> str:
             for r in measured
         )
         parts.append(f"{label}: {n_ok} of {len(measured)} ({each})")
+    lead = f"[{caveat}] " if caveat else ""
     if not distance:
-        return "No reading could be measured: no ppo and quintic runs on a common trial."
+        if single:
+            return (
+                f"{lead}Measured on one common trial only ({', '.join(single)}): a change but"
+                " no interval, so no verdict; the per-joint tables below show the values."
+            )
+        return f"{lead}No reading could be measured: no ppo and quintic runs on a common trial."
     closest = min(distance, key=lambda k: distance[k])
     if full:
         head = f"Reproduced in direction and size (all three claims): {', '.join(full)}."
     else:
         head = "No reading reproduces all three claims in direction and size."
     return (
-        f"{head} Claims reproduced (a fall whose interval reaches the text's figure) per"
+        f"{lead}{head} Claims reproduced (a fall whose interval reaches the text's figure) per"
         f" reading: {'; '.join(parts)}. Closest to the paper: {closest}, on average"
         f" {distance[closest]:.1f} percentage points from the text's figures."
     )

@@ -45,9 +45,23 @@ def _results_arguments(fn: F) -> F:
 )
 @units_option
 @formats_option
+@click.option(
+    "--baseline",
+    "baseline",
+    default="quintic",
+    show_default=True,
+    metavar="PLANNER",
+    help="The planner every other is compared against (Tables 2/3 layout, paired statistics;"
+    " the claims check keeps quintic, the paper's).",
+)
 @handle_errors
 def report_command(
-    results: str, out_dir: str | None, experiment: int | None, units: str, formats: str
+    results: str,
+    out_dir: str | None,
+    experiment: int | None,
+    units: str,
+    formats: str,
+    baseline: str,
 ) -> None:
     """Write the HTML report, its markdown summary and the figure files from a results database.
 
@@ -61,7 +75,8 @@ def report_command(
     from trajbench.report.writer import MARKDOWN_NAME, write_report
     from trajbench.store import results_db
 
-    path = write_report(results_db(results), out_dir, experiment, units=units, formats=chosen)
+    path = write_report(results_db(results), out_dir, experiment, units=units, formats=chosen,
+                        baseline=baseline)  # fmt: skip
     click.echo(f"report: {path}")
     click.echo(f"summary: {path.parent / MARKDOWN_NAME}")
 

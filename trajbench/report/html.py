@@ -38,6 +38,7 @@ p.note { font-size: .85em; color: #555; max-width: 75em; margin-top: .2em; }
 figure { margin: 1em 0; } figure img { max-width: 100%; height: auto; border: 1px solid #e3e3e3; }
 figcaption { font-size: .85em; color: #444; }
 .absent { color: #777; font-style: italic; }
+p.banner { background: #fff1cc; border-left: 4px solid #d9a400; padding: .4em .6em; }
 table.kv td { text-align: left; }
 details { margin: .6em 0; } summary { cursor: pointer; font-weight: 600; }
 pre { background: #f6f8fa; padding: .8em; white-space: pre-wrap; overflow-wrap: anywhere;
@@ -128,6 +129,25 @@ def _subjects(content: ReportContent, formats: Sequence[str]) -> str:
     )
 
 
+def _banners(content: ReportContent) -> str:
+    return "".join(f'<p class="banner">{escape(b)}</p>\n' for b in content.banners)
+
+
+def _claims(content: ReportContent) -> str:
+    """The claims check section, or nothing when no ``ppo`` run exists."""
+    if content.claims_table is None or content.claims_rules is None:
+        return ""
+    return "".join([
+        '<section id="claims"><h2>Claims check</h2>\n',
+        _banners(content),
+        f'<p id="claims-summary">{escape(content.claims_summary)}</p>\n',
+        table_html(content.claims_table),
+        table_html(content.claims_rules),
+        *(table_html(t, fold=True) for t in content.claims_detail),
+        "</section>",
+    ])  # fmt: skip
+
+
 def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS) -> str:
     """The whole report as one HTML document; each figure links its files in ``formats``."""
     data = content.data
@@ -146,12 +166,8 @@ def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS
         f" {len(data.runs)} runs; planners: {escape(planners)}. Units: {escape(content.units)}."
         f" Compared against: {escape(PAPER_CITATION)}.</p>",
         f'<p id="run-set">{escape(content.run_set.describe())}</p>',
-        '<section id="claims"><h2>Claims check</h2>',
-        f'<p id="claims-summary">{escape(content.claims_summary)}</p>',
-        table_html(content.claims_table),
-        table_html(content.claims_rules),
-        *(table_html(t, fold=True) for t in content.claims_detail),
-        "</section>",
+        _banners(content),
+        _claims(content),
         '<section id="runs"><h2>Runs</h2>',
         table_html(content.runs),
         "</section>",
@@ -175,7 +191,7 @@ def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS
         if content.ablation
         else '<p class="absent">No ablation runs in this experiment'
         " (<code>trajbench run --planners ppo --ablation</code>).</p>",
-        table_html(content.table4),
+        table_html(content.table4) if content.table4 else "",
         "</section>",
         '<section id="training"><h2>PPO training (paper Fig. 8)</h2>',
         _figures(content, ["fig-reward"], formats),

@@ -8,6 +8,24 @@ from trajbench.report.content import ReportContent
 from trajbench.report.paper import PAPER_CITATION
 
 
+def _claims(content: ReportContent) -> list[str]:
+    """The claims check's lines, or none when no ``ppo`` run exists."""
+    if content.claims_table is None or content.claims_rules is None:
+        return []
+    return [
+        "## Claims check",
+        "",
+        *(line for b in content.banners for line in (f"> **{b}**", "")),
+        content.claims_summary,
+        "",
+        content.claims_table.to_markdown(),
+        "",
+        content.claims_rules.to_markdown(),
+        "",
+        *(line for t in content.claims_detail for line in (t.to_markdown(), "")),
+    ]
+
+
 def render_markdown(content: ReportContent) -> str:
     """The report as markdown."""
     data = content.data
@@ -22,15 +40,8 @@ def render_markdown(content: ReportContent) -> str:
         "",
         content.run_set.describe(),
         "",
-        "## Claims check",
-        "",
-        content.claims_summary,
-        "",
-        content.claims_table.to_markdown(),
-        "",
-        content.claims_rules.to_markdown(),
-        "",
-        *(line for t in content.claims_detail for line in (t.to_markdown(), "")),
+        *(line for b in content.banners for line in (f"> **{b}**", "")),
+        *_claims(content),
         "## Runs",
         "",
         content.runs.to_markdown(),
@@ -48,7 +59,8 @@ def render_markdown(content: ReportContent) -> str:
     out += ["", "## Reward ablation (paper Table 4)"]
     if content.ablation is not None:
         out += ["", content.ablation.to_markdown()]
-    out += ["", content.table4.to_markdown()]
+    if content.table4 is not None:
+        out += ["", content.table4.to_markdown()]
     for table in content.execution:
         out += ["", table.to_markdown()]
     out += ["", "## Failures and excluded runs", "", content.failures.to_markdown()]

@@ -12,8 +12,9 @@ planners on the same trials (``docs/report.md``):
 - every run that does not contribute is an :class:`ExcludedRun`, with the reason.
 
 :func:`paired_comparison` then gives, for any metric and source, a planner's per-trial % change
-against the baseline planner per joint, with mean, SD, bootstrap interval and Holm-corrected
-Wilcoxon tests (:mod:`trajbench.report.stats`).
+against the baseline planner per joint, with mean, SD, the subject-clustered bootstrap interval
+and its p-value, Holm-corrected over the joints asked (:mod:`trajbench.report.stats`; the report
+corrects over a wider family, :func:`trajbench.report.tables.compare_planners`).
 """
 
 from __future__ import annotations
@@ -80,6 +81,7 @@ class RunSet:
             joint, trial), set trials and compared labels only (SI units; NaN values left out).
         run_ids: per (label, trial) of the set, the ids of its runs, by seed.
         runs_total: per label, its number of runs (any status).
+        subjects: per trial of the experiment, its subject (the unit of inference).
     """
 
     source: str
@@ -91,6 +93,16 @@ class RunSet:
     values: pd.Series
     run_ids: dict[tuple[str, str], tuple[int, ...]] = field(default_factory=dict)
     runs_total: dict[str, int] = field(default_factory=dict)
+    subjects: dict[str, str] = field(default_factory=dict)
+
+    def subject_of(self, trial: str) -> str:
+        """The subject of a trial: the stored one, else the trial id's part before ``/``."""
+        return self.subjects.get(trial) or trial.split("/", 1)[0]
+
+    @property
+    def n_subjects(self) -> int:
+        """The subjects of the set's trials."""
+        return len({self.subject_of(t) for t in self.trials})
 
     def series(self, label: str, metric: str, joint: str) -> pd.Series:
         """One metric of one planner on the set's trials (indexed by trial; finite values)."""
@@ -128,7 +140,8 @@ class RunSet:
     def describe(self) -> str:
         """One sentence: trials in the set, runs excluded, planners left out."""
         text = (
-            f"{len(self.trials)} of {len(self.all_trials)} trials enter the comparison"
+            f"{len(self.trials)} of {len(self.all_trials)} trials"
+            f" ({_count(self.n_subjects, 'subject')}) enter the comparison"
             f" ({self.source}): those on which every run of every compared planner is OK"
         )
         if self.source != PLAN_SOURCE:
@@ -137,6 +150,10 @@ class RunSet:
         if self.left_out:
             text += f"; left out (no OK run): {', '.join(self.left_out)}"
         return text + "."
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def build_run_set(
@@ -191,8 +208,10 @@ def build_run_set(
     rows = rows[np.isfinite(rows["value"].astype(float))]
     values = rows.groupby(["label", "metric", "joint", "trial"])["value"].mean()
     totals = {lab: int((runs["label"] == lab).sum()) for lab in labels}
+    subjects = {str(t): str(s) for t, s in zip(data.trials["trial"], data.trials["subject"],
+                                               strict=True) if s}  # fmt: skip
     return RunSet(source, tuple(compared), left_out, trials, all_trials, tuple(excluded), values,
-                  run_ids, totals)  # fmt: skip
+                  run_ids, totals, subjects)  # fmt: skip
 
 
 def _state(run: pd.Series, validated: set[int] | None) -> str:
@@ -276,6 +295,7 @@ def paired_comparison(
         trials, x, b = run_set.pairs(label, baseline, metric, joint)
         s = derived_seed(seed, label, baseline, metric, run_set.source, joint)
         summaries.append(summarize_change(joint, trials, x, b, seed=s, level=level,
+                                          subjects=[run_set.subject_of(t) for t in trials],
                                           n_resamples=n_resamples))  # fmt: skip
     summaries = with_holm(summaries)
     mean = None
@@ -285,9 +305,10 @@ def paired_comparison(
         )
         frame = frame.reindex(columns=list(joints)).dropna()
         s = derived_seed(seed, label, baseline, metric, run_set.source, MEAN_OF_JOINTS)
-        mean = summarize_pct(MEAN_OF_JOINTS, [str(t) for t in frame.index],
-                             frame.mean(axis=1).to_numpy(float), seed=s, level=level,
-                             n_resamples=n_resamples)  # fmt: skip
+        common = [str(t) for t in frame.index]
+        mean = summarize_pct(MEAN_OF_JOINTS, common, frame.mean(axis=1).to_numpy(float),
+                             subjects=[run_set.subject_of(t) for t in common], seed=s,
+                             level=level, n_resamples=n_resamples)  # fmt: skip
     return PairedComparison(label, baseline, metric, run_set.source, tuple(summaries), mean,
                             seed, level)  # fmt: skip
 
@@ -297,3 +318,36 @@ def per_trial_change(run_set: RunSet, label: str, metric: str, joint: str,
     """The per-trial % change of one joint against the baseline (indexed by trial)."""
     trials, x, b = run_set.pairs(label, baseline, metric, joint)
     return pd.Series(percent_change(x, b), index=list(trials), dtype=float)
+
+
+JERK_SCORE = "jerk score"
+"""The common-denominator jerk score's name (0 = the quintic baseline, 100 = the eq. 14
+optimum of the keypoints at their recorded times)."""
+
+
+def jerk_scores(run_set: RunSet, label: str, reference: str = BASELINE_PLANNER) -> pd.Series:
+    """Per trial, the normalised jerk score ``100 (J_ref - J) / (J_ref - J_opt)``: 0 at the
+    reference planner (``quintic``), 100 at the eq. 14 optimum of the trial's keypoints at
+    their recorded times (the reference's jerk cost over its ratio), as D4RL normalises a
+    score between a reference and an expert.
+
+    Unlike ``jerk_cost_ratio``, whose optimum is taken at each plan's own passage times, the
+    denominator is the same for every planner of a trial, so the scores of planners rank their
+    jerk costs.
+
+    Args:
+        run_set: the run set (``jerk_cost`` and ``jerk_cost_ratio`` of ``all`` are read).
+        label: the planner.
+        reference: the planner that scores 0 (it keeps the recorded keypoint times).
+
+    Returns:
+        The scores indexed by trial (trials where the reference's jerk cost is, to 1e-12
+        relative, its optimum have none).
+    """
+    j = run_set.series(label, "jerk_cost", "all")
+    jq = run_set.series(reference, "jerk_cost", "all")
+    ratio = run_set.series(reference, "jerk_cost_ratio", "all")
+    optimum = jq / ratio
+    span = jq - optimum
+    score = 100.0 * (jq - j) / span.where(span.abs() > 1e-12 * jq.abs())
+    return score.dropna()

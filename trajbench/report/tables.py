@@ -9,7 +9,7 @@ metric catalogue, and every column names its unit.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -27,13 +27,22 @@ from trajbench.report.paper import (
     table_value,
 )
 from trajbench.report.runset import (
+    JERK_SCORE,
     MEAN_OF_JOINTS,
     PairedComparison,
     RunSet,
     build_run_set,
+    jerk_scores,
     paired_comparison,
 )
-from trajbench.report.stats import ALPHA, BOOTSTRAP_SEED, CONFIDENCE, N_RESAMPLES, ChangeSummary
+from trajbench.report.stats import (
+    ALPHA,
+    BOOTSTRAP_SEED,
+    CONFIDENCE,
+    N_RESAMPLES,
+    ChangeSummary,
+    with_holm,
+)
 from trajbench.tasks import OPTIMUM_INFO
 from trajbench.validate.drive import ROW_PREFIX, settings_of_rows
 
@@ -132,13 +141,29 @@ class Table:
         return "\n".join(out)
 
 
-def fmt(value: float | None) -> str:
-    """A number with about three significant figures, no exponent for everyday magnitudes."""
+FLOOR = 1e-9
+"""Magnitudes below this (in the unit shown) are printed as ``< 1e-9``: they are zero to the
+precision of the solvers and of floating point, and their digits mean nothing."""
+
+
+FLOOR_TEXT = "< 1e-9"
+"""How a magnitude below :data:`FLOOR` is printed."""
+
+
+def _floor(unit: str = "") -> str:
+    return FLOOR_TEXT + (f" {unit}" if unit else "")
+
+
+def fmt(value: float | None, unit: str = "") -> str:
+    """A number with about three significant figures, no exponent for everyday magnitudes;
+    a magnitude below :data:`FLOOR` is ``< 1e-9`` (with ``unit`` when given)."""
     if value is None or not np.isfinite(value):
         return DASH
     a = abs(value)
     if a == 0:
         return "0"
+    if a < FLOOR:
+        return _floor(unit)
     if a >= 1e5 or (0 < a < 1e-3):
         return f"{value:.2e}"
     if a >= 100:
@@ -150,11 +175,24 @@ def fmt(value: float | None) -> str:
     return f"{value:.3f}"
 
 
+def _signed(value: float) -> str:
+    """A signed % figure without the sign: one decimal from 0.05 up, else two significant
+    figures (never ``-0.0``); below :data:`FLOOR` ``< 1e-9``."""
+    a = abs(value)
+    if a == 0:
+        return "0"
+    if a < FLOOR:
+        return _floor()
+    if a >= 0.05:
+        return f"{value:+.1f}"
+    return f"{value:+.2g}"
+
+
 def fmt_pct(value: float | None) -> str:
-    """A signed percentage (``-45.1%``), or a dash."""
+    """A signed percentage (``-45.1%``, ``-0.042%``, never ``-0.0%``), or a dash."""
     if value is None or not np.isfinite(value):
         return DASH
-    return f"{value:+.1f}%"
+    return f"{_signed(value)}%"
 
 
 def paper_pct(value: float) -> str:
@@ -162,13 +200,18 @@ def paper_pct(value: float) -> str:
     return f"{value:+g}%"
 
 
-def mean_sd(mean: float, sd: float, scale: float = 1.0) -> str:
-    """``mean ± sd`` (just the mean when the SD is undefined)."""
+def mean_sd(mean: float, sd: float, scale: float = 1.0, unit: str = "") -> str:
+    """``mean ± sd`` (just the mean when the SD is undefined); ``< 1e-9`` when both are below
+    :data:`FLOOR`, so that numerical zeros do not print as ``2.78e-15 ± 3.67e-15``."""
     if not np.isfinite(mean):
         return DASH
     if not np.isfinite(sd):
-        return fmt(mean * scale)
-    return f"{fmt(mean * scale)} ± {fmt(sd * scale)}"
+        return fmt(mean * scale, unit)
+    if mean == 0 and sd == 0:
+        return "0"
+    if abs(mean * scale) < FLOOR and abs(sd * scale) < FLOOR:
+        return _floor(unit)
+    return f"{fmt(mean * scale, unit)} ± {fmt(sd * scale, unit)}"
 
 
 def fmt_ci(ci: tuple[float, float]) -> str:
@@ -176,7 +219,18 @@ def fmt_ci(ci: tuple[float, float]) -> str:
     low, high = ci
     if not (np.isfinite(low) and np.isfinite(high)):
         return DASH
-    return f"[{low:+.1f}, {high:+.1f}]"
+    return f"[{_signed(low)}, {_signed(high)}]"
+
+
+NO_INTERVAL = "no interval (1 trial)"
+"""What an interval cell says when only one trial is paired."""
+
+
+def interval_cell(s: ChangeSummary | None) -> str:
+    """The interval of a summary, ``no interval (1 trial)`` for one trial, or a dash."""
+    if s is not None and s.n == 1:
+        return NO_INTERVAL
+    return fmt_ci(s.ci) if s is not None else DASH
 
 
 def fmt_p(p: float) -> str:
@@ -184,6 +238,14 @@ def fmt_p(p: float) -> str:
     if not np.isfinite(p):
         return DASH
     return "<0.001" if p < 1e-3 else f"{p:.2g}"
+
+
+def trials_cell(s: ChangeSummary | None) -> str:
+    """``15 (3 subjects)``: the paired trials and the subjects they come from."""
+    if s is None or not s.n:
+        return "0"
+    k = s.n_subjects
+    return f"{s.n} ({k} subject{'' if k == 1 else 's'})"
 
 
 def labelled(metric: str, units: str) -> str:
@@ -194,7 +256,8 @@ def labelled(metric: str, units: str) -> str:
 def value_cell(run_set: RunSet, label: str, metric: str, joint: str, units: str) -> str:
     """``mean ± SD`` of a metric over the run set's trials, in ``units``."""
     mean, sd, _n = run_set.stats(label, metric, joint)
-    return mean_sd(mean, sd, CATALOGUE[metric].display(units)[0])
+    scale, unit = CATALOGUE[metric].display(units)
+    return mean_sd(mean, sd, scale, "" if unit == "1" else unit)
 
 
 def metric_notes(metrics: Sequence[str]) -> str:
@@ -227,7 +290,12 @@ def compare_planners(
     baseline: str = BASELINE_PLANNER,
     seed: int = BOOTSTRAP_SEED,
 ) -> Comparisons:
-    """The paired comparison of every compared planner but the baseline, on each metric."""
+    """The paired comparison of every compared planner but the baseline, on each metric.
+
+    Holm's correction runs over one family: every test of the result (each planner, metric and
+    joint J1..J4, and each mean of joints), so ``ChangeSummary.holm_family`` is the same for
+    all of them.
+    """
     by_key: dict[tuple[str, str], PairedComparison] = {}
     if baseline in run_set.labels:
         for label in run_set.labels:
@@ -237,7 +305,27 @@ def compare_planners(
                 by_key[(label, metric)] = paired_comparison(
                     run_set, label, metric, baseline=baseline, seed=seed
                 )
-    return Comparisons(run_set, baseline, by_key)
+    return Comparisons(run_set, baseline, holm_over_all(by_key))
+
+
+def holm_over_all(
+    by_key: Mapping[tuple[str, str], PairedComparison],
+) -> dict[tuple[str, str], PairedComparison]:
+    """The comparisons with Holm's correction redone over all their tests together (every
+    joint and every mean of joints of every comparison: one family)."""
+    flat = [s for c in by_key.values() for s in (*c.joints, *([c.mean] if c.mean else []))]
+    corrected = iter(with_holm(flat))
+    out = {}
+    for key, c in by_key.items():
+        joints = tuple(next(corrected) for _ in c.joints)
+        mean = next(corrected) if c.mean else None
+        out[key] = replace(c, joints=joints, mean=mean)
+    return out
+
+
+def holm_family(comparisons: Comparisons) -> int:
+    """The number of tests in the family Holm's correction ran over (0: none)."""
+    return max((s.holm_family for c in comparisons.by_key.values() for s in c.joints), default=0)
 
 
 def _set_note(run_set: RunSet) -> str:
@@ -267,27 +355,28 @@ def sd_tables(comparisons: Comparisons, units: str = DEFAULT_UNITS) -> list[Tabl
                     cell += f" ({fmt_pct(comparison.joint(joint).mean)})"
                 cells.append(cell)
             avg = comparison.mean if comparison is not None else None
-            tail = (fmt_pct(avg.mean), fmt_ci(avg.ci)) if avg is not None else (DASH, DASH)
+            tail = (fmt_pct(avg.mean), interval_cell(avg)) if avg is not None else (DASH, DASH)
             rows.append((cells[0], str(n_trials), *cells[1:], *tail))
         claim = headline(metric)
         paper_avg = paper_pct(claim.change_pct) if claim else "not stated"
+        paper_avg += f" (text); {fmt_pct(table_mean_change_pct(metric))} (Tables 2/3)"
         rows.append(("paper, ppo (Table 2)", DASH,
                      *(fmt(v * scale) for v in table_value(2, metric)), paper_avg,
-                     fmt_pct(table_mean_change_pct(metric))))  # fmt: skip
+                     DASH))  # fmt: skip
         rows.append(("paper, quintic (Table 3)", DASH,
                      *(fmt(v * scale) for v in table_value(3, metric)), DASH, DASH))  # fmt: skip
         note = (
             f"Mean ± SD over the trials of the run set [{unit}] (a trial's value is the mean over"
             f" its seeds); in brackets the mean of the per-trial % changes against {base}; last"
-            f" columns their mean over the four joints with its {CONFIDENCE:.0%} bootstrap"
-            f" interval (paired statistics below). {_set_note(run_set)}"
+            f" columns their mean over the four joints with its {CONFIDENCE:.0%} subject-clustered"
+            f" bootstrap interval (paired statistics below). {_set_note(run_set)}"
         )
         if base not in run_set.labels:
             note += f" No {base} runs in the comparison: no % changes."
         note += (
             f" Last two rows: the paper's Tables 2 and 3 ({PAPER_CITATION}) in the report's"
-            " units; in the mean-of-joints columns the average change the paper's text states"
-            " and the one its Tables 2/3 give."
+            " units; in the mean-of-joints column of Table 2's row the average change the"
+            " paper's text states and the one its Tables 2/3 give (the paper gives no interval)."
         )
         tables.append(
             Table(
@@ -308,20 +397,63 @@ def sd_tables(comparisons: Comparisons, units: str = DEFAULT_UNITS) -> list[Tabl
     return tables
 
 
-def _direction(s: ChangeSummary) -> str:
-    """``lower`` / ``higher`` when the Holm-corrected test is significant, else ``no
-    difference`` (``–`` when untested)."""
-    p = s.p_holm if s.joint != MEAN_OF_JOINTS else s.p_value
-    if not np.isfinite(p):
+NOT_SIGNIFICANT = "not significant"
+"""The wording of a change whose Holm-corrected p is not below :data:`ALPHA` (not "no
+difference": a small study cannot show the absence of one)."""
+
+
+def direction_word(s: ChangeSummary) -> str:
+    """``lower`` / ``higher`` when the Holm-corrected test is significant, else ``not
+    significant`` (``–`` when untested)."""
+    if not np.isfinite(s.p_holm):
         return DASH
-    if p >= ALPHA:
-        return "no difference"
+    if not s.significant:
+        return NOT_SIGNIFICANT
     return "lower" if s.mean < 0 else "higher"
 
 
+def design_note(comparisons: Comparisons) -> str:
+    """The statistical design of the paired statistics in words, with the Holm family and what
+    the subjects allow (within-subject inference with one subject)."""
+    run_set = comparisons.run_set
+    k = run_set.n_subjects
+    m = holm_family(comparisons)
+    planners = len({label for label, _m in comparisons.by_key})
+    metrics = len({metric for _l, metric in comparisons.by_key})
+    text = (
+        f"Per trial, 100 (x − b) / b with x the planner's and b {comparisons.baseline}'s value"
+        " (each the mean over its seeds); mean and SD over the trials; d_z: mean over SD."
+        f" {CONFIDENCE:.0%} interval: percentile bootstrap of the mean, subject-clustered"
+        f" (the subjects resampled with replacement, then the trials within each; {N_RESAMPLES}"
+        f" resamples, seeded from {BOOTSTRAP_SEED}); p: the same bootstrap's two-sided p of the"
+        f" mean against 0, so that the interval excludes 0 when p < {1 - CONFIDENCE:.2g}."
+        f" Holm: corrected over one family of {m} tests (the {planners} planners x {metrics}"
+        " metrics x J1..J4 and the mean of joints of these tables); 'lower'/'higher': Holm p"
+        f" below {ALPHA:g}, else '{NOT_SIGNIFICANT}'. The interval is not corrected, so an"
+        " interval that excludes 0 beside a Holm p above the level is significant before the"
+        " correction only."
+    )
+    if k == 1:
+        text += (
+            " One subject: the inference is within-subject (over that subject's trials) and"
+            " says nothing of other subjects."
+        )
+    elif k < FEW_SUBJECTS:
+        text += (
+            f" Only {k} subjects: a bootstrap over so few clusters gives intervals narrower"
+            " than their level promises; read them as descriptive."
+        )
+    return text
+
+
+FEW_SUBJECTS = 5
+"""Fewer subjects than this get a caveat on the clustered bootstrap's coverage."""
+
+
 def paired_table(comparisons: Comparisons, metric: str) -> Table:
-    """The paired statistics of one metric: per planner and joint, n, mean and SD of the
-    per-trial % change, its bootstrap interval, the Wilcoxon p-value and Holm's correction."""
+    """The paired statistics of one metric: per planner and joint, n trials and subjects, mean
+    and SD of the per-trial % change, d_z, the clustered bootstrap interval and p-value, and
+    Holm's correction over the report's family."""
     spec = CATALOGUE[metric]
     rows = []
     for label in comparisons.run_set.labels:
@@ -331,41 +463,38 @@ def paired_table(comparisons: Comparisons, metric: str) -> Table:
         summaries = [*comparison.joints, *([comparison.mean] if comparison.mean else [])]
         for s in summaries:
             joint = "mean of joints" if s.joint == MEAN_OF_JOINTS else f"J{s.joint}"
-            holm_p = fmt_p(s.p_holm) if s.joint != MEAN_OF_JOINTS else DASH
-            rows.append((label, joint, str(s.n), fmt_pct(s.mean), fmt(s.sd), fmt_ci(s.ci),
-                         fmt_p(s.p_value), holm_p, _direction(s)))  # fmt: skip
+            rows.append((label, joint, trials_cell(s), fmt_pct(s.mean), fmt(s.sd),
+                         fmt(s.effect_size), interval_cell(s), fmt_p(s.p_value),
+                         fmt_p(s.p_holm), direction_word(s)))  # fmt: skip
     base = comparisons.baseline
     return Table(
         title=f"Paired change of the {spec.label} against {base}",
         columns=(
             "planner",
             "joint",
-            "trials",
+            "trials (subjects)",
             "mean [%]",
             "SD [%]",
+            "d_z",
             f"{CONFIDENCE:.0%} interval [%]",
-            "Wilcoxon p",
-            "Holm p",
+            "p",
+            f"Holm p (of {holm_family(comparisons)})",
             f"at {ALPHA:g}",
         ),
         rows=tuple(rows),
-        note=(
-            f"Per trial of the run set, 100 (x − b) / b with x the planner's and b {base}'s value"
-            " (each the mean over its seeds); mean and SD over the trials;"
-            f" {CONFIDENCE:.0%} percentile bootstrap interval of the mean ({N_RESAMPLES}"
-            f" resamples of the trials, fixed seed {BOOTSTRAP_SEED}); p: two-sided Wilcoxon"
-            " signed-rank test of the paired values (the mean of joints: of its % changes"
-            " against 0); Holm: corrected across the four joints. 'lower'/'higher': Holm p below"
-            f" {ALPHA:g}. With n trials the smallest possible p is 2/2^n."
-            if rows
-            else f"No comparison: {base} or the other planners have no trial in the run set."
-        ),
+        note=design_note(comparisons)
+        if rows
+        else f"No comparison: {base} or the other planners have no trial in the run set.",
         id=f"table-paired-{metric}",
     )
 
 
+PLAN_TIME_COLUMN = "plan time [ms] median (max)"
+"""Plan times are in ms in the report, as in the summary of ``trajbench run``."""
+
+
 def _plan_times(runs: pd.DataFrame, label: str) -> str:
-    times = runs.loc[runs["label"] == label, "plan_time_s"].dropna().astype(float)
+    times = 1e3 * runs.loc[runs["label"] == label, "plan_time_s"].dropna().astype(float)
     if times.empty:
         return DASH
     return f"{fmt(float(times.median()))} ({fmt(float(times.max()))})"
@@ -387,7 +516,7 @@ def runs_table(data: ReportData, run_set: RunSet) -> Table:
             "ok",
             "in the comparison",
             "excluded",
-            "plan time [s] median (max)",
+            PLAN_TIME_COLUMN,
         ),
         rows=tuple(rows),
         note=_set_note(run_set) + " Plan time over every run.",
@@ -412,8 +541,45 @@ def whole_table(
     )
 
 
+JERK_SCORE_NOTE = (
+    "Two jerk figures against the eq. 14 optimum: 'jerk cost / eq. 14 optimum' divides each"
+    " plan's jerk cost by the optimum at that plan's own passage times (its denominator differs"
+    " between planners, so planners that reach their own optimum all read 1.00 whatever their"
+    " jerk cost); the jerk score has one denominator per trial for every planner, the optimum"
+    f" at the recorded keypoint times: 100 (J_{BASELINE_PLANNER} − J) /"
+    f" (J_{BASELINE_PLANNER} − J_opt), 0 = {BASELINE_PLANNER}, 100 = that optimum, negative ="
+    f" more jerk than {BASELINE_PLANNER}; the suite's leaderboard ranks by it."
+)
+"""What the per-planner ratio and the common-denominator score are, for the caption."""
+
+
+def jerk_score_cell(run_set: RunSet, label: str) -> str:
+    """Mean ± SD over the trials of the normalised jerk score (``–`` without quintic runs)."""
+    if BASELINE_PLANNER not in run_set.labels:
+        return DASH
+    scores = jerk_scores(run_set, label)
+    if scores.empty:
+        return DASH
+    return mean_sd(float(scores.mean()), float(scores.std(ddof=1)) if len(scores) > 1
+                   else float("nan"))  # fmt: skip
+
+
 def quality_tables(run_set: RunSet, units: str = DEFAULT_UNITS) -> list[Table]:
-    """The tracking table and the smoothness and jerk-cost table."""
+    """The tracking table and the smoothness and jerk-cost table (with the common-denominator
+    jerk score beside the per-planner ratios)."""
+    quality = whole_table(
+        run_set,
+        SMOOTHNESS_METRICS,
+        units,
+        title="Smoothness and jerk cost",
+        table_id="table-quality",
+        note=f"{metric_notes(SMOOTHNESS_METRICS)} {JERK_SCORE_NOTE} {RANKING_NOTE}",
+    )
+    quality = replace(
+        quality,
+        columns=(*quality.columns, f"{JERK_SCORE} (0 {BASELINE_PLANNER}, 100 eq. 14 optimum)"),
+        rows=tuple((*row, jerk_score_cell(run_set, row[0])) for row in quality.rows),
+    )
     return [
         whole_table(
             run_set,
@@ -424,14 +590,7 @@ def quality_tables(run_set: RunSet, units: str = DEFAULT_UNITS) -> list[Table]:
             note="Whole-trajectory values: keypoint errors over the K x 4 keypoints, RMSE to"
             " Q_ref and to the recorded motion over every sample.",
         ),
-        whole_table(
-            run_set,
-            SMOOTHNESS_METRICS,
-            units,
-            title="Smoothness and jerk cost",
-            table_id="table-quality",
-            note=f"{metric_notes(SMOOTHNESS_METRICS)} {RANKING_NOTE}",
-        ),
+        quality,
     ]
 
 
@@ -476,7 +635,7 @@ def ablation_table(data: ReportData, units: str = DEFAULT_UNITS) -> Table | None
             f"velocity SD, mean of joints [{vel_unit}]",
             labelled("rmse_keypoints", units),
             *(labelled(m, units) for m in JERK_RATIOS),
-            "plan time [s] median (max)",
+            PLAN_TIME_COLUMN,
         ),
         rows=tuple(rows),
         note=f"Mean ± SD over the trials of the ablation's own run set. {run_set.describe()}"
@@ -510,63 +669,69 @@ def _label_of_stage(data: ReportData, labels: Sequence[str], stage: AblationStag
 
 
 def table4_table(
-    data: ReportData, reward_curves: Mapping[str, Sequence[np.ndarray]] | None = None
-) -> Table:
-    """Table 4's four printed rows beside this run's reward ablation, in SI units.
+    data: ReportData,
+    reward_curves: Mapping[str, Sequence[np.ndarray]] | None = None,
+    units: str = DEFAULT_UNITS,
+) -> Table | None:
+    """Table 4's four printed rows beside this run's reward ablation, in the report's units;
+    None when no ablation ran (nothing to set beside it).
 
     Args:
         data: the experiment.
         reward_curves: per label, the episode-reward curve of each PPO training run (the
             figures' curves); None or missing labels: no reward shown.
+        units: ``deg`` or ``rad``.
     """
     labels = data.ablation_labels
-    run_set = build_run_set(data, labels) if labels else None
-    executed = None
-    if labels and "mujoco" in data.sources:
-        executed = build_run_set(data, labels, source="mujoco")
+    if not labels:
+        return None
+    run_set = build_run_set(data, labels)
+    executed = build_run_set(data, labels, source="mujoco") if "mujoco" in data.sources else None
+    jerk_scale, jerk_unit = CATALOGUE["std_jerk"].display(units)
+    rmse_scale, rmse_unit = CATALOGUE["rmse_reference"].display(units)
     curves = reward_curves or {}
     rows = []
     for stage in TABLE_4:
-        label = _label_of_stage(data, labels, stage) if labels else None
-        paper = (stage.stage, *(printed(getattr(stage, k), d) for k, d in TABLE_4_DECIMALS.items()))
-        if label is None or run_set is None:
-            rows.append((*paper, f"no {stage.ablation!r} runs", DASH, DASH, DASH, DASH, DASH))
+        label = _label_of_stage(data, labels, stage)
+        decimals = TABLE_4_DECIMALS
+        paper_reward = printed(stage.final_reward, decimals["final_reward"])
+        paper_jerk = fmt(stage.jerk_sd_j3 * jerk_scale)
+        paper_rmse = fmt(stage.rmse * rmse_scale)
+        if label is None:
+            rows.append((stage.stage, f"no {stage.ablation!r} runs", f"{paper_reward} / {DASH}",
+                         f"{paper_jerk} / {DASH}", f"{paper_rmse} / {DASH}", DASH))  # fmt: skip
             continue
         finals = np.array([final_reward(c) for c in curves.get(label, [])], dtype=float)
         finals = finals[np.isfinite(finals)]
         reward = mean_sd(float(finals.mean()), float(finals.std(ddof=1)) if finals.size > 1
                          else float("nan")) if finals.size else DASH  # fmt: skip
-        ours = [
-            value_cell(run_set, label, "std_jerk", "3", "rad"),
-            value_cell(run_set, label, "rmse_reference", "all", "rad"),
-            value_cell(run_set, label, "rmse_keypoints", "all", "rad"),
-            value_cell(executed, label, "exec_rms_err", "all", "rad") if executed else DASH,
-        ]
-        rows.append((*paper, label, reward, *ours))
+        rows.append((
+            stage.stage,
+            label,
+            f"{paper_reward} / {reward}",
+            f"{paper_jerk} / {value_cell(run_set, label, 'std_jerk', '3', units)}",
+            f"{paper_rmse} / {value_cell(run_set, label, 'rmse_reference', 'all', units)}",
+            value_cell(executed, label, "exec_rms_err", "all", units) if executed else DASH,
+        ))  # fmt: skip
     note = (
-        f"Left: the paper's Table 4 as printed ({PAPER_CITATION}); its reward is on its own scale"
-        " (the constants of its reward are not given), so only the order of the stages compares."
-        " Right: this run's ablation, mean ± SD over the trials of the ablation's run set, in SI"
-        " units; final reward: per PPO training run the mean episode reward of its last"
-        f" {FINAL_REWARD_FRACTION:.0%} of episodes, mean ± SD over the runs. The paper's"
-        " 'tracking error' is read two ways: RMSE of the plan to its reference Q_ref (what eq. 8"
-        " tracks), and the executed tracking RMS on the MuJoCo model (when validated)."
+        f"Each cell: the paper's Table 4 as printed ({PAPER_CITATION}), converted to the"
+        " report's units, / this run's ablation, mean ± SD over the trials of the ablation's run"
+        " set. The paper's reward is on its own scale (the constants of its reward are not"
+        " given), so only the order of the stages compares; ours: per PPO training run the mean"
+        f" episode reward of its last {FINAL_REWARD_FRACTION:.0%} of episodes, mean ± SD over"
+        " the runs. The paper's 'tracking error' is read two ways: RMSE of the plan to its"
+        " reference Q_ref (what eq. 8 tracks), and the executed tracking RMS on the MuJoCo"
+        f" model (when validated). {run_set.describe()}"
     )
-    if not labels:
-        note += " No ablation ran here (trajbench run --planners ppo --ablation)."
     return Table(
         title="Table 4: the paper's reward ablation beside this run's",
         columns=(
             "Table 4 stage",
-            "paper: final reward",
-            "paper: jerk SD J3 [rad/s^3]",
-            "paper: tracking RMSE [rad]",
             "our run",
-            "our final reward",
-            "our jerk SD J3 [rad/s^3]",
-            "our RMSE to Q_ref [rad]",
-            "our keypoint RMSE [rad]",
-            "our executed RMS error (mujoco) [rad]",
+            "final reward: paper / ours",
+            f"jerk SD J3 [{jerk_unit}]: paper / ours",
+            f"tracking RMSE [{rmse_unit}]: paper / ours to Q_ref",
+            f"our executed RMS error (mujoco) [{rmse_unit}]",
         ),
         rows=tuple(rows),
         note=note,

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from trajbench.report.content import build_content
+from trajbench.report.data import BASELINE_PLANNER
 from trajbench.report.figures import FigureImage
 from trajbench.report.formats import DEFAULT_FORMATS, FIGURE_FORMATS, parse_formats
 from trajbench.report.html import FIGURE_FOLDER, figure_files, render_html
@@ -25,6 +26,7 @@ def write_report(
     *,
     units: str = DEFAULT_UNITS,
     formats: str | Sequence[str] = DEFAULT_FORMATS,
+    baseline: str = BASELINE_PLANNER,
 ) -> Path:
     """Write ``report.html`` (self-contained), ``report.md`` and ``figures/`` (each figure's
     files in ``formats``) for one experiment.
@@ -39,19 +41,22 @@ def write_report(
         units: ``deg`` or ``rad`` for every angle-based value.
         formats: the figure files to write, from ``svg``, ``pdf`` and ``png`` (a sequence, or
             comma-separated); SVG alone by default, which is what the HTML embeds.
+        baseline: the planner the others are compared against (default ``quintic``).
 
     Returns:
         The path of ``report.html``.
 
     Raises:
         InputError: the database is missing, holds no complete experiment with that id, the
-            units are not ``deg`` or ``rad``, or a format is unknown (nothing is written).
+            units are not ``deg`` or ``rad``, a format is unknown, or the baseline did not run
+            (nothing is written).
     """
     chosen = parse_formats(formats)
     db = Path(db_path)
     out = Path(out_dir) if out_dir is not None else db.parent
     with ResultsStore(db, readonly=True) as store:
-        content = build_content(store, experiment_id, results_dir=db.parent, units=units)
+        content = build_content(store, experiment_id, results_dir=db.parent, units=units,
+                                baseline=baseline)  # fmt: skip
     folder = out / FIGURE_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     for fig in content.figures:

@@ -292,9 +292,14 @@ def tracking_summary(db_path: Path, summary: ValidationSummary, units: str = "de
         runs = store.runs(summary.experiment_id)
     rows = [["planner", "validated", *(CATALOGUE[m].labelled(units) + " mean (max)"
                                        for m in TRACKING_METRICS), "without fault"]]  # fmt: skip
+    failed = {run_id for run_id, _message in summary.failed}
+    not_executed = []
     for planner in dict.fromkeys(runs["planner"]):
         mine = metrics[(metrics["planner"] == planner) & (metrics["joint"] == "all")]
         n = int(mine["run_id"].nunique())
+        if n == 0 and not failed & set(runs.loc[runs["planner"] == planner, "id"].astype(int)):
+            not_executed.append(str(planner))  # not asked for, or no plan: not "0 of N"
+            continue
         cells = [str(planner), f"{n} of {int((runs['planner'] == planner).sum())}"]
         for name in TRACKING_METRICS:
             values = mine.loc[mine["metric"] == name, "value"].astype(float).dropna()
@@ -308,4 +313,6 @@ def tracking_summary(db_path: Path, summary: ValidationSummary, units: str = "de
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
+    if not_executed:
+        lines.append(f"not executed here ({summary.source}): {', '.join(not_executed)}")
     return "\n".join(lines)
