@@ -139,7 +139,6 @@ def _claims(content: ReportContent) -> str:
         return ""
     return "".join([
         '<section id="claims"><h2>Claims check</h2>\n',
-        _banners(content),
         f'<p id="claims-summary">{escape(content.claims_summary)}</p>\n',
         table_html(content.claims_table),
         table_html(content.claims_rules),

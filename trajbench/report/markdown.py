@@ -15,7 +15,6 @@ def _claims(content: ReportContent) -> list[str]:
     return [
         "## Claims check",
         "",
-        *(line for b in content.banners for line in (f"> **{b}**", "")),
         content.claims_summary,
         "",
         content.claims_table.to_markdown(),

@@ -295,8 +295,9 @@ def tracking_summary(db_path: Path, summary: ValidationSummary, units: str = "de
     failed = {run_id for run_id, _message in summary.failed}
     not_executed = []
     for planner in dict.fromkeys(runs["planner"]):
-        mine = metrics[(metrics["planner"] == planner) & (metrics["joint"] == "all")]
-        n = int(mine["run_id"].nunique())
+        of_planner = metrics[metrics["planner"] == planner]
+        mine = of_planner[of_planner["joint"] == "all"]
+        n = int(of_planner["run_id"].nunique())
         if n == 0 and not failed & set(runs.loc[runs["planner"] == planner, "id"].astype(int)):
             not_executed.append(str(planner))  # not asked for, or no plan: not "0 of N"
             continue
