@@ -73,6 +73,20 @@ def test_clustered_bootstrap_is_seeded_and_order_free() -> None:
     assert np.isnan(cluster_bootstrap([1.0], ["a"]).p_value)
 
 
+def test_interval_and_test_agree() -> None:
+    """The p-value comes from the interval's own resamples: the interval excludes 0 exactly
+    when p < 0.05 (up to one resample's granularity)."""
+    rng = np.random.default_rng(11)
+    who = [f"s{i // 3}" for i in range(12)]
+    agree = excluded = 0
+    for seed in range(60):
+        boot = cluster_bootstrap(rng.normal(0.4, 1.0, 12), who, seed=seed, n_resamples=1999)
+        excludes = boot.ci[0] > 0 or boot.ci[1] < 0
+        excluded += excludes
+        agree += excludes == (boot.p_value < 0.05) or abs(boot.p_value - 0.05) <= 2e-3
+    assert agree == 60 and 0 < excluded < 60, (agree, excluded)
+
+
 def test_clustered_bootstrap_covers_where_trial_resampling_does_not() -> None:
     """Trials nested in subjects with a strong subject effect (SD 1 between subjects, 0.3
     within): over 200 data sets with a true mean of 0, the clustered 95 % interval covers it
@@ -168,7 +182,8 @@ def test_banners_present_and_absent(tmp_path: Path) -> None:
         (lambda: fmt_pct(-0.0), "0%"),
         (lambda: fmt_pct(-1e-12), "< 1e-9%"),
         (lambda: fmt_pct(-45.06), "-45.1%"),
-        (lambda: fmt_ci((-0.042, 0.8)), "[-0.042, +0.8]"),
+        (lambda: fmt_ci((-0.042, 0.8)), "[-0.042, +0.80]"),
+        (lambda: fmt_pct(0.35), "+0.35%"),
     ],
 )
 def test_number_formats(call: object, text: str) -> None:
@@ -268,9 +283,7 @@ def test_tracking_summary_lists_only_planners_executed(tmp_path: Path) -> None:
     summary = ValidationSummary("mujoco", runs=1, failed=(), files=(), experiment_id=1)
     text = tracking_summary(db, summary)
     assert " 0 of " not in text, text
-    assert text.splitlines()[-1] == (
-        "not executed here (mujoco): bspline-pso"
-    ), text
+    assert text.splitlines()[-1] == "not executed here (mujoco): bspline-pso", text
 
 
 def test_sweep_objective_is_printed_with_its_unit() -> None:
@@ -281,3 +294,29 @@ def test_sweep_objective_is_printed_with_its_unit() -> None:
     text = report(config, [point])
     assert "objective std_jerk[mean] [rad/s^3]" in text.splitlines()[0], text
     assert "best: #0 std_jerk[mean] [rad/s^3] = 2.5" in text, text
+
+
+def test_one_common_trial_is_measured_without_an_interval(tmp_path: Path) -> None:
+    """One trial of ppo: the claims check shows its change with "no interval (1 trial)", and
+    the paragraph does not say that nothing could be measured."""
+    db = build_fake_db(tmp_path, skip={"ppo": list(TRIALS[1:])}, ablation=False, failure=False)
+    with ResultsStore(db) as store:
+        content = build_content(store)
+    assert content.run_set.trials == TRIALS[:1] and content.claims_table is not None
+    r1 = [r for r in content.claims_table.rows if r[0] == "R1 (plan)"]
+    assert all(r[5] == NO_INTERVAL and r[6] == "1 (1 subject)" for r in r1), r1
+    assert all(r[-1] == f"{NO_INTERVAL} [ppo profile quick]" for r in r1), r1
+    assert "No reading could be measured" not in content.claims_summary
+    assert content.claims_summary.startswith("[ppo profile quick] Measured on one common trial")
+
+
+def test_readings_without_executed_motion_are_not_listed(tmp_path: Path) -> None:
+    """The ppo runs are not validated: the claims check lists R1 only and says in one
+    sentence why R2 and R3 are missing, instead of six rows of 'not measured'."""
+    db = build_fake_db(tmp_path, ablation=False, execution=False, failure=False)
+    with ResultsStore(db) as store:
+        content = build_content(store)
+    assert content.claims_table is not None
+    assert {r[0] for r in content.claims_table.rows} == {"R1 (plan)"}
+    assert "Not measured, so not listed: R2 (mujoco), R3 (mujoco)" in content.claims_table.note
+    assert [t.id for t in content.claims_detail] == ["table-claims-r1-plan"]

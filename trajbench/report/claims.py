@@ -385,7 +385,8 @@ def claims_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
         caveat: what every verdict must be read with (synthetic data, a non-paper training
             profile), set beside each verdict; empty: none.
     """
-    results = [r for r in results if r.is_claim]
+    unstored = sorted({r.reading.label for r in results if r.reading.run_set is None})
+    results = [r for r in results if r.is_claim and r.reading.run_set is not None]
     reference = results[0].learning_reference if results else LEARNING_REFERENCE
     rows = []
     for r in results:
@@ -422,6 +423,11 @@ def claims_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
         f" {PAPER_PLANNER} against its own reference {reference} under the same"
         " reading. Values per joint: the tables below."
     )
+    if unstored:
+        note += (
+            f" Not measured, so not listed: {', '.join(unstored)} (no executed motion stored;"
+            " trajbench validate)."
+        )
     return Table(
         title="Claims check: the paper's headline reductions under each reading",
         columns=(
@@ -447,7 +453,7 @@ def claims_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
 def rules_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
     """Each claim against every variant of the quintic baseline that ran (columns), per
     reading; ``caveat`` as in :func:`claims_table`."""
-    results = [r for r in results if r.is_claim]
+    results = [r for r in results if r.is_claim and r.reading.run_set is not None]
     rules = [b for b in BASELINE_RULES if any(b == name for r in results for name, _ in r.rules)]
     rows = []
     for r in results:
@@ -492,7 +498,8 @@ def detail_tables(results: Sequence[ClaimResult]) -> list[Table]:
     tables = []
     by_reading: dict[str, list[ClaimResult]] = {}
     for r in results:
-        by_reading.setdefault(r.reading.label, []).append(r)
+        if r.reading.run_set is not None:  # no executed motion stored: nothing to show
+            by_reading.setdefault(r.reading.label, []).append(r)
     for label, rows_of in by_reading.items():
         rows_of.sort(key=lambda r: TABLE_METRICS.index(r.claim.metric))
         rs = rows_of[0].reading

@@ -176,15 +176,17 @@ def fmt(value: float | None, unit: str = "") -> str:
 
 
 def _signed(value: float) -> str:
-    """A signed % figure without the sign: one decimal from 0.05 up, else two significant
-    figures (never ``-0.0``); below :data:`FLOOR` ``< 1e-9``."""
+    """A signed % figure: one decimal from 1 up (``-45.1``, ``+2.4``), two significant figures
+    below (``+0.35``, ``-0.0073``; never ``-0.0``); below :data:`FLOOR` ``< 1e-9``."""
     a = abs(value)
     if a == 0:
         return "0"
     if a < FLOOR:
         return _floor()
-    if a >= 0.05:
+    if a >= 0.995:
         return f"{value:+.1f}"
+    if a >= 0.0995:
+        return f"{value:+.2f}"
     return f"{value:+.2g}"
 
 
