@@ -46,7 +46,7 @@ pre { background: #f6f8fa; padding: .8em; white-space: pre-wrap; overflow-wrap: 
 """
 
 
-NUMERIC = re.compile(r"^[-+–]?(\d|\.\d|\[)|^–$|^n/a$|^<0")
+NUMERIC = re.compile(r"^[-+–]?(\d|\.\d|\[)|^–$|^n/a$|^<[0 ]")
 """Cells laid out as numbers (right-aligned)."""
 
 FOLD_ROWS = 12
