@@ -40,14 +40,10 @@ def test_report_of_a_real_experiment(experiment: Path, tmp_path: Path) -> None:
     assert spline[-2].startswith("-"), "the cubic spline has less jerk than the quintic baseline"
     _low, high = (float(v) for v in spline[-1].strip("[]").split(","))
     assert high < 0, "and the whole interval says so"
-    readings = [(r.reading.label, r.verdict) for r in content.claims]
-    assert readings == [
-        (label, "not measured")
-        for label in ("R1 (plan)", "R2 (mujoco)", "R3 (mujoco)")
-        for _claim in range(3)
-    ], "no ppo in this run, and no executed motion for R2 and R3"
+    assert content.claims == [] and content.claims_table is None, "no ppo: no claims check"
     html = write_report(experiment, tmp_path).read_text()
     assert "jerk SD per joint [deg/s^3]" in html and SUBJECT in html
+    assert 'id="claims"' not in html and "not measured" not in html
 
 
 def test_gate_on_a_real_experiment(experiment: Path, tmp_path: Path) -> None:

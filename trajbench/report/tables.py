@@ -414,6 +414,10 @@ def direction_word(s: ChangeSummary) -> str:
     return "lower" if s.mean < 0 else "higher"
 
 
+FEW_SUBJECTS = 5
+"""Fewer subjects than this get a caveat on the clustered bootstrap's coverage."""
+
+
 def design_note(comparisons: Comparisons) -> str:
     """The statistical design of the paired statistics in words, with the Holm family and what
     the subjects allow (within-subject inference with one subject)."""
@@ -446,10 +450,6 @@ def design_note(comparisons: Comparisons) -> str:
             " than their level promises; read them as descriptive."
         )
     return text
-
-
-FEW_SUBJECTS = 5
-"""Fewer subjects than this get a caveat on the clustered bootstrap's coverage."""
 
 
 def paired_table(comparisons: Comparisons, metric: str) -> Table:
