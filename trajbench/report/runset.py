@@ -140,9 +140,9 @@ class RunSet:
     def describe(self) -> str:
         """One sentence: trials in the set, runs excluded, planners left out."""
         text = (
-            f"{len(self.trials)} of {len(self.all_trials)} trials"
-            f" ({_count(self.n_subjects, 'subject')}) enter the comparison"
-            f" ({self.source}): those on which every run of every compared planner is OK"
+            f"{len(self.trials)} of {len(self.all_trials)} trials enter the comparison"
+            f" ({self.source}, {_count(self.n_subjects, 'subject')}): those on which every run"
+            " of every compared planner is OK"
         )
         if self.source != PLAN_SOURCE:
             text += " and validated"
