@@ -29,7 +29,19 @@ from trajbench.errors import (
 )
 from trajbench.interrupts import raise_if_pending
 from trajbench.settings import Settings, setting
-from trajbench.types import JOINT_NAMES, Keypoints, Limits, PlanResult, Status, Trajectory
+from trajbench.types import (
+    JOINT_NAMES,
+    KEYPOINTS_DATA,
+    OTHER_TRIALS,
+    OWN_RECORDING,
+    PLAN_DATA,
+    Demonstrations,
+    Keypoints,
+    Limits,
+    PlanResult,
+    Status,
+    Trajectory,
+)
 
 DEFAULT_DT = 0.01
 """Default sample period of planned trajectories [s] (100 Hz, the UE-ADL rate)."""
@@ -71,6 +83,12 @@ class Planner(ABC):
             seed only).
         Settings: the planner's settings class (:class:`PlannerSettings` or a subclass): every
             value a user may set, with its unit, default and bounds.
+        planned_from: what of a trial the planner sees, from :data:`~trajbench.types.PLAN_DATA`:
+            the keypoints alone (every planner but the learning-from-demonstration ones), or
+            also the trial's own mirrored recording or the other trials of its subject, task
+            and arm. A planner that declares more than the keypoints implements
+            :meth:`_plan_demonstrated` and is given only what it declared; every run stores
+            the list (``RunRecord.planned_from``) and every report shows it.
 
     Args:
         settings: the planner's settings (default: the defaults of :attr:`Settings`).
@@ -83,6 +101,7 @@ class Planner(ABC):
     keeps_duration: ClassVar[bool] = True
     deterministic: ClassVar[bool] = True
     Settings: ClassVar[type[PlannerSettings]] = PlannerSettings
+    planned_from: ClassVar[tuple[str, ...]] = (KEYPOINTS_DATA,)
 
     def __init__(self, settings: PlannerSettings | None = None, /, **overrides: Any) -> None:
         kind = type(self).Settings
@@ -107,17 +126,56 @@ class Planner(ABC):
         them back)."""
         return self.settings.to_dict()
 
+    @classmethod
+    def wants_demonstrations(cls) -> bool:
+        """True when the planner sees more of a trial than its keypoints."""
+        return set(cls.planned_from) != {KEYPOINTS_DATA}
+
     @abstractmethod
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         """Plan a trajectory; raise :class:`PlanFailure` to report a failure status."""
 
-    def plan(self, keypoints: Keypoints, limits: Limits, *, rng: np.random.Generator) -> PlanResult:
+    def _plan_demonstrated(
+        self,
+        keypoints: Keypoints,
+        limits: Limits,
+        rng: np.random.Generator,
+        demonstrations: Demonstrations,
+    ) -> PlanOutput:
+        """Plan from the keypoints and the demonstrations the planner declared
+        (:attr:`planned_from`); only a planner that declares them implements it."""
+        raise NotImplementedError(f"{self.name} declares {self.planned_from} but plans from none")
+
+    def _missing_demonstrations(self, demonstrations: Demonstrations | None) -> str:
+        """Why the demonstrations cannot serve this planner, or ``""``."""
+        unknown = sorted(set(self.planned_from) - set(PLAN_DATA))
+        if unknown:
+            return f"{self.name} declares unknown data {unknown}; known: {list(PLAN_DATA)}"
+        held = () if demonstrations is None else demonstrations.kinds
+        words = {OWN_RECORDING: "the trial's own mirrored recording",
+                 OTHER_TRIALS: "other trials of the same subject, task and arm"}  # fmt: skip
+        lacking = [words[k] for k in self.planned_from if k in words and k not in held]
+        if lacking:
+            return f"{self.name} learns from {' and '.join(lacking)}, and the problem has none"
+        return ""
+
+    def plan(
+        self,
+        keypoints: Keypoints,
+        limits: Limits,
+        *,
+        rng: np.random.Generator,
+        demonstrations: Demonstrations | None = None,
+    ) -> PlanResult:
         """Plan a trajectory through ``keypoints`` under ``limits``; never raises for a failure.
 
         Args:
             keypoints: the K x 4 keypoints [rad] with their times [s].
             limits: the joint limits.
             rng: the only source of randomness the planner may use.
+            demonstrations: recorded motions of the trial; passed on only to a planner that
+                declares them in :attr:`planned_from`, reduced to what it declared (the others
+                never see them).
 
         Returns:
             The result, with ``plan_time_s`` measured around ``_plan``.
@@ -129,9 +187,18 @@ class Planner(ABC):
                 message=f"{self.name} needs at least {self.min_keypoints} keypoints, "
                 f"got {keypoints.count}",
             )
+        seen = None
+        if self.wants_demonstrations():
+            missing = self._missing_demonstrations(demonstrations)
+            if missing or demonstrations is None:
+                return PlanResult(Status.INVALID_INPUT, None, message=missing)
+            seen = demonstrations.only(self.planned_from)
         start = time.perf_counter()
         try:
-            output = self._plan(keypoints, limits, rng)
+            if seen is None:
+                output = self._plan(keypoints, limits, rng)
+            else:
+                output = self._plan_demonstrated(keypoints, limits, rng, seen)
         except PlanFailure as exc:
             raise_if_pending()  # a solver stopped by Ctrl-C reports a failure: not a status
             elapsed = time.perf_counter() - start

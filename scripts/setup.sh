@@ -2,7 +2,8 @@
 # Set up trajbench's virtual environment (idempotent; quick when nothing changed).
 #
 #   scripts/setup.sh            # .venv with torch==2.13.0 (CPU build) first, then trajbench[all]
-#   scripts/setup.sh --system   # also the Debian packages the tests use (osmesa, chromium)
+#   scripts/setup.sh --system   # also the Debian packages the tests use (osmesa, chromium) and
+#                               # the C compiler and Python headers movement-primitives builds with
 #
 # TRAJBENCH_VENV overrides the venv location (default: .venv in the repository).
 set -euo pipefail
@@ -12,9 +13,12 @@ python="${PYTHON:-python3}"
 
 if [[ "${1:-}" == "--system" ]]; then
     need=()
-    for pkg in libosmesa6 chromium chromium-driver; do
+    for pkg in libosmesa6 chromium chromium-driver gcc; do
         dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
     done
+    # the `lfd` extra compiles a Cython extension against this Python's headers
+    headers="$("$python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')/Python.h"
+    [[ -f "$headers" ]] || dpkg -s python3-dev >/dev/null 2>&1 || need+=(python3-dev)
     if ((${#need[@]})); then
         echo "setup: installing Debian packages: ${need[*]}" >&2
         sudo_cmd=""
@@ -41,7 +45,7 @@ if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
     fi
     echo "setup: installing trajbench[all]" >&2
     "$venv/bin/pip" install -q -e "$repo[all]" 2>&1 | grep -v "^WARNING: Location" || true
-    "$venv/bin/python" -c "import trajbench, torch, casadi, toppra, ruckig, mujoco" \
+    "$venv/bin/python" -c "import trajbench, torch, casadi, toppra, ruckig, mujoco, movement_primitives" \
         || { echo "setup: install failed" >&2; exit 1; }
     echo "$want" >"$stamp"
 fi

@@ -8,7 +8,7 @@ unknown planner, a bad planner argument) is refused with nothing stored. The run
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import TYPE_CHECKING, Any
 
 from trajbench import registry
@@ -18,7 +18,7 @@ from trajbench.errors import InputError
 from trajbench.planner_options import resolve
 from trajbench.robot import load_patient, load_profile, resolve_limits
 from trajbench.tasks import Task, TrialInput
-from trajbench.types import Limits
+from trajbench.types import KEYPOINTS_DATA, OTHER_TRIALS, Limits
 
 if TYPE_CHECKING:
     from trajbench.planners.base import PlannerSettings
@@ -139,7 +139,27 @@ def prepare_trials(config: ExperimentConfig, limits: Limits) -> list[TrialInput]
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})
         raise InputError(f"duplicate trial ids {dup}", source=config.dataset, field="trial")
-    return trials
+    return with_other_trials(trials)
+
+
+def with_other_trials(trials: Sequence[TrialInput]) -> list[TrialInput]:
+    """The trials, each with the recordings of the other trials of its subject, task and arm.
+
+    A trial whose source names no subject or no task has none (its group is unknown), and a
+    trial the robot cannot do as recorded (``infeasible``) is nobody's demonstration.
+    """
+    groups: dict[tuple[str, str, str], list[TrialInput]] = {}
+    for t in trials:
+        rec = t.recorded
+        if rec.subject and rec.task and not t.infeasible:
+            groups.setdefault((rec.subject, rec.task, rec.side), []).append(t)
+    out = []
+    for t in trials:
+        rec = t.recorded
+        group = groups.get((rec.subject, rec.task, rec.side), [])
+        others = tuple(o.recorded for o in group if o.trial != t.trial)
+        out.append(replace(t, others=others) if others else t)
+    return out
 
 
 FITS = (*FIT_MODES, "record")
@@ -176,11 +196,13 @@ class PlannerRun:
         spec: the registry entry.
         settings: the settings every run of the planner uses.
         seeds: the seeds it runs (one for a deterministic planner).
+        planned_from: what of a trial it sees (``Planner.planned_from``).
     """
 
     spec: registry.PlannerSpec
     settings: PlannerSettings
     seeds: tuple[int, ...]
+    planned_from: tuple[str, ...] = (KEYPOINTS_DATA,)
 
 
 def resolve_planners(config: ExperimentConfig) -> list[PlannerRun]:
@@ -194,12 +216,15 @@ def resolve_planners(config: ExperimentConfig) -> list[PlannerRun]:
     for spec in registry.resolve(list(config.planners)):
         overrides = config.planner_kwargs.get(spec.name, {})
         settings = resolve(spec, dt=config.dt, profile=config.profile, overrides=overrides)
+        planned_from: tuple[str, ...] = (KEYPOINTS_DATA,)
         try:
-            deterministic = spec.load().deterministic
+            planner_class = spec.load()
+            deterministic = planner_class.deterministic
+            planned_from = tuple(planner_class.planned_from)
         except ImportError:  # recorded per run as MISSING_DEPENDENCY when the task runs
             deterministic = False
         seeds = (0,) if deterministic else tuple(range(config.seeds))
-        out.append(PlannerRun(spec, settings, seeds))
+        out.append(PlannerRun(spec, settings, seeds, planned_from))
     return out
 
 
@@ -221,11 +246,15 @@ def build_tasks(
         InputError: a bad planner or setting, or a plan beyond the size bound.
     """
     planners = resolve_planners(config) if planners is None else planners
+    # A planner that does not learn from the other trials gets tasks without them.
+    alone = {t.trial: replace(t, others=()) if t.others else t for t in trials}
     tasks: list[Task] = []
     for run in planners:
         for trial in trials:
             check_samples(trial, run.settings.dt)
-            tasks.extend(Task(trial, run.spec, run.settings, seed, limits) for seed in run.seeds)
+            given = trial if OTHER_TRIALS in run.planned_from else alone[trial.trial]
+            tasks.extend(Task(given, run.spec, run.settings, seed, limits, run.planned_from)
+                         for seed in run.seeds)  # fmt: skip
     return tasks
 
 

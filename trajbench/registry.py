@@ -245,6 +245,10 @@ def _register_builtins() -> None:
          "time-optimal TOPP-RA retiming of the spline path (hold_duration=True: human's duration)"),
         ("bspline-pso-v1", "trajbench.planners.bspline_pso:BSplinePSOPlanner", None,
          "quintic B-spline through the keypoints, segment times by PSO for least jerk (ref. [11])"),
+        ("promp-v1", "trajbench.planners.lfd.promp:ProMPPlanner", "lfd",
+         "ProMP learned from the other trials of the subject, task and arm, through the keypoints"),
+        ("dmp-v1", "trajbench.planners.lfd.dmp:DMPPlanner", "lfd",
+         "DMP imitating the trial's own recording, first to last keypoint (misses the others)"),
     ]  # fmt: skip
     for planner_id, entry_point, extra, description in builtins:
         settings = PPO_SETTINGS if entry_point.endswith(":PPOPlanner") else None

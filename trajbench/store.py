@@ -41,9 +41,9 @@ if TYPE_CHECKING:
 RESULTS_FILE = "results.sqlite"
 """The results database's file name inside a results folder."""
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 """Version of the schema below; 1 lacked the run's keypoint tolerance and passage times, 2 the
-experiment's limits, 3 the trial's task."""
+experiment's limits, 3 the trial's task, 4 what the run's planner saw of its trial."""
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -88,6 +88,7 @@ CREATE TABLE IF NOT EXISTS run (
     finished_utc TEXT NOT NULL,
     keypoint_tolerance REAL,
     passage_times_json TEXT,
+    planned_from TEXT NOT NULL DEFAULT 'keypoints',
     UNIQUE (experiment_id, trial, planner_id, seed)
 );
 CREATE TABLE IF NOT EXISTS metric (
@@ -132,8 +133,14 @@ MIGRATIONS: dict[int, str] = {
     3: """
     ALTER TABLE trial ADD COLUMN task TEXT NOT NULL DEFAULT '';
     """,
+    4: """
+    ALTER TABLE run ADD COLUMN planned_from TEXT NOT NULL DEFAULT 'keypoints';
+    """,
 }
 """SQL that brings a database of version N to version N + 1."""
+
+PLANNED_FROM_SEPARATOR = ","
+"""Joins a run's ``planned_from`` kinds in its column (``keypoints,other-trials``)."""
 
 EXPORT_COLUMNS = (
     "experiment", "task", "trial", "planner", "seed", "status", "joint", "metric", "value",
@@ -408,7 +415,8 @@ class ResultsStore:
             cur = c.execute(
                 "INSERT INTO run (experiment_id, trial, planner, planner_id, seed, status, message,"
                 " plan_time_s, params_json, info_json, finished_utc, keypoint_tolerance,"
-                " passage_times_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " passage_times_json, planned_from) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?,"
+                " ?)",
                 (
                     experiment_id,
                     record.trial,
@@ -423,6 +431,7 @@ class ResultsStore:
                     finished_utc,
                     record.keypoint_tolerance,
                     None if passage is None else to_json(list(passage)),
+                    PLANNED_FROM_SEPARATOR.join(record.planned_from),
                 ),
             )
             run_id = int(cur.lastrowid or 0)
@@ -638,7 +647,7 @@ class ResultsStore:
         out = []
         cur = self.conn.execute(
             "SELECT id, trial, planner, planner_id, seed, status, message, plan_time_s,"
-            " params_json, info_json, keypoint_tolerance, passage_times_json FROM run"
+            " params_json, info_json, keypoint_tolerance, passage_times_json, planned_from FROM run"
             " WHERE experiment_id = ? ORDER BY id",
             (experiment_id,),
         )
@@ -655,6 +664,7 @@ class ResultsStore:
                 metrics=tuple(metrics.get(int(r["id"]), ())),
                 keypoint_tolerance=None if tol is None else float(tol),
                 passage_times=None if passage is None else tuple(json.loads(passage)),
+                planned_from=tuple(str(r["planned_from"]).split(PLANNED_FROM_SEPARATOR)),
             ))  # fmt: skip
         return out
 

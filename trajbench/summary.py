@@ -51,6 +51,8 @@ class Summary:
         failures: one line a planner with runs that are not OK.
         absent_ratios: one line a planner whose runs lack a jerk-cost ratio, with why.
         tasks: the tasks of its trials, ``ue-adl/drinking/v1 (15 trials)``.
+        planned_from: which planners saw which data of a trial (the keypoints alone, or also
+            recordings), ``quintic, spline: keypoints; promp: keypoints + other-trials``.
     """
 
     experiment_id: int
@@ -60,6 +62,7 @@ class Summary:
     failures: tuple[str, ...]
     absent_ratios: tuple[str, ...] = ()
     tasks: str = ""
+    planned_from: str = ""
 
 
 def _plan_ms(data: ReportData, label: str) -> str:
@@ -127,12 +130,14 @@ def summarize(
     absent = tuple(f"{label}: {ratio} {status} x{n} ({reason})"
                    for label, ratio, status, n, reason in absent_ratio_counts(data))  # fmt: skip
     return Summary(data.experiment_id, units, run_set, summary_table(data, run_set, units),
-                   failures, absent, data.describe_tasks())  # fmt: skip
+                   failures, absent, data.describe_tasks(),
+                   data.describe_planned_from())  # fmt: skip
 
 
 def text_table(summary: Summary) -> str:
     """A fixed-width table, one line a planner, then the runs not OK and the notes."""
     lines = [f"tasks: {summary.tasks}"] if summary.tasks else []
+    lines += [f"planned from: {summary.planned_from}"] if summary.planned_from else []
     lines.append(summary.table.to_text())
     if summary.failures:
         lines += ["", "not ok:", *(f"  {f}" for f in summary.failures)]
@@ -149,6 +154,8 @@ def markdown_summary(summary: Summary, db_path: Path) -> str:
     out = [f"# trajbench experiment {summary.experiment_id}", "", f"Results: `{db_path}`", ""]
     if summary.tasks:
         out += [f"Tasks: {summary.tasks}", ""]
+    if summary.planned_from:
+        out += [f"Planned from: {summary.planned_from}", ""]
     out += summary.table.to_markdown().splitlines()[2:]
     if summary.failures:
         out += ["", "Runs not OK: " + "; ".join(summary.failures)]

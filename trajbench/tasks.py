@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.planners.base import PlannerSettings
 from trajbench.registry import PlannerSpec
-from trajbench.types import JointSeries, Keypoints, Limits, Status
+from trajbench.types import KEYPOINTS_DATA, Demonstrations, JointSeries, Keypoints, Limits, Status
 
 OPTIMUM_INFO = "jerk_cost_optimum"
 """The run-info key of the jerk-cost optima's statuses (:mod:`trajbench.optimum`): ratio name
@@ -42,6 +42,9 @@ class TrialInput:
             of motion), or ``""``; every run of such a trial is ``infeasible`` with this reason
             and plans nothing (``fit="record"``; its keypoints are those of the clipped motion,
             kept for the record).
+        others: the mirrored, fitted recordings of the other trials of the same subject, task
+            and arm in the experiment (never this trial; none of a trial the robot cannot do);
+            carried only by the tasks of a planner that learns from them.
     """
 
     trial: str
@@ -50,6 +53,11 @@ class TrialInput:
     fit: dict[str, Any]
     notices: tuple[str, ...] = ()
     infeasible: str = ""
+    others: tuple[JointSeries, ...] = ()
+
+    def demonstrations(self) -> Demonstrations:
+        """The trial's recorded motions a learning-from-demonstration planner may see."""
+        return Demonstrations(self.recorded, self.others, self.trial)
 
     @property
     def task(self) -> str:
@@ -79,6 +87,7 @@ class RunRecord:
         keypoint_tolerance: the largest keypoint error [rad] the planner allows, when known.
         passage_times: when the plan passes each keypoint [s], shape (K,), for a planner that
             retimes the motion; None when it keeps the keypoints' own times.
+        planned_from: what of the trial the planner saw (``Planner.planned_from``).
     """
 
     trial: str
@@ -96,6 +105,7 @@ class RunRecord:
     series: tuple[SeriesRow, ...] = ()
     keypoint_tolerance: float | None = None
     passage_times: tuple[float, ...] | None = field(default=None)
+    planned_from: tuple[str, ...] = (KEYPOINTS_DATA,)
 
     def metric(self, name: str, joint: str = "all") -> float | None:
         """The value of one metric row, or None when the record has none."""
@@ -112,6 +122,7 @@ class Task:
         settings: the planner's resolved settings.
         seed: the run's seed.
         limits: the experiment's joint limits.
+        planned_from: what of the trial the planner sees (``Planner.planned_from``).
     """
 
     trial: TrialInput
@@ -119,6 +130,7 @@ class Task:
     settings: PlannerSettings
     seed: int
     limits: Limits
+    planned_from: tuple[str, ...] = (KEYPOINTS_DATA,)
 
     @property
     def planner_id(self) -> str:
@@ -143,6 +155,7 @@ class Task:
             params=self.settings.to_dict(),
             info=dict(info or {}),
             metrics=(MetricRow("all", "plan_time", float("nan")),),
+            planned_from=self.planned_from,
         )
 
 

@@ -408,3 +408,68 @@ class PlanResult:
     def ok(self) -> bool:
         """True when the status is OK."""
         return self.status is Status.OK
+
+
+KEYPOINTS_DATA = "keypoints"
+"""What every planner plans from: the trial's keypoints and their times."""
+
+OWN_RECORDING = "own-recording"
+"""The planned trial's own mirrored recording (the motion its keypoints were sampled from)."""
+
+OTHER_TRIALS = "other-trials"
+"""The mirrored recordings of the other trials of the same subject, task and arm."""
+
+PLAN_DATA: tuple[str, ...] = (KEYPOINTS_DATA, OWN_RECORDING, OTHER_TRIALS)
+"""What a planner may see of a trial, in the order :attr:`Planner.planned_from` lists it."""
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    """Recorded motions a learning-from-demonstration planner learns from, beside the keypoints.
+
+    Every series is on the affected side (mirrored, fitted to the range of motion as the trial
+    was), with its own times [s] and joint angles [rad], shape (N_i, 4).
+
+    Attributes:
+        own: the planned trial's own mirrored recording, or None when the planner may not see it.
+        others: the other trials of the same subject, task and arm; never the planned trial.
+        trial: the planned trial's id, for messages.
+    """
+
+    own: JointSeries | None = None
+    others: tuple[JointSeries, ...] = ()
+    trial: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "others", tuple(self.others))
+        for series in (*((self.own,) if self.own is not None else ()), *self.others):
+            if not isinstance(series, JointSeries):
+                raise InputError(
+                    f"a demonstration must be a JointSeries, got {type(series).__name__}",
+                    source=self.trial or None,
+                    field="demonstrations",
+                )
+        if self.trial and any(s.trial_id == self.trial for s in self.others):
+            raise InputError(
+                f"the planned trial {self.trial!r} is among its own other trials",
+                source=self.trial,
+                field="demonstrations",
+            )
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """What they hold, from :data:`PLAN_DATA` (always starting with the keypoints)."""
+        held = [KEYPOINTS_DATA]
+        if self.own is not None:
+            held.append(OWN_RECORDING)
+        if self.others:
+            held.append(OTHER_TRIALS)
+        return tuple(held)
+
+    def only(self, kinds: Sequence[str]) -> Demonstrations:
+        """These demonstrations reduced to ``kinds`` (what one planner declared it sees)."""
+        return Demonstrations(
+            self.own if OWN_RECORDING in kinds else None,
+            self.others if OTHER_TRIALS in kinds else (),
+            self.trial,
+        )

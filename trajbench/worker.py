@@ -41,11 +41,19 @@ def _plan_and_score(task: Task) -> RunRecord:
         status = Status.MISSING_DEPENDENCY if isinstance(exc, ImportError) else Status.INVALID_INPUT
         return task.failed(status, str(exc))
     rng = task_rng(task.seed, task.trial.trial, spec.name)
-    result = planner.plan(task.trial.keypoints, task.limits, rng=rng)
+    demonstrations = task.trial.demonstrations() if planner.wants_demonstrations() else None
+    result = planner.plan(task.trial.keypoints, task.limits, rng=rng,
+                          demonstrations=demonstrations)  # fmt: skip
     info = dict(result.info)
     series = tuple(
         (name, "all", 1.0, np.asarray(values, dtype=float))
         for name, values in info.pop("series", {}).items()
+    )
+    # a planner's (N, 4) time series on its output grid (promp's spread): one a joint, step dt
+    series += tuple(
+        (name, str(j + 1), float(task.settings.dt), np.asarray(values, dtype=float)[:, j])
+        for name, values in info.pop("joint_series", {}).items()
+        for j in range(np.asarray(values).shape[1])
     )
     traj = result.trajectory
     if traj is not None:
@@ -74,5 +82,6 @@ def _plan_and_score(task: Task) -> RunRecord:
         series=series,
         keypoint_tolerance=float(planner.keypoint_tolerance),
         passage_times=passage,
+        planned_from=tuple(planner.planned_from),
     )
     return with_jerk_cost_ratios(record, task.trial.keypoints, task.limits)

@@ -118,6 +118,7 @@ def _version_1_file(path: Path) -> None:
         conn.execute("ALTER TABLE trial DROP COLUMN task")
         conn.execute("ALTER TABLE run DROP COLUMN keypoint_tolerance")
         conn.execute("ALTER TABLE run DROP COLUMN passage_times_json")
+        conn.execute("ALTER TABLE run DROP COLUMN planned_from")
         info = '{"keypoint_tolerance": 0.001, "passage_times": [0.0, 2.0]}'
         conn.execute("UPDATE run SET info_json = ?", (info,))
         conn.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
@@ -145,6 +146,7 @@ def test_version_2_file_is_migrated_and_its_limits_resolved_again(tmp_path: Path
     with conn:
         conn.execute("ALTER TABLE experiment DROP COLUMN limits_json")
         conn.execute("ALTER TABLE trial DROP COLUMN task")
+        conn.execute("ALTER TABLE run DROP COLUMN planned_from")
         conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
     conn.close()
     with ResultsStore(path, must_exist=True) as store:

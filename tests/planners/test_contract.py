@@ -3,7 +3,8 @@
 Each planner, on reasonable keypoints: returns OK, a uniform-dt trajectory without NaN, passes
 every keypoint within its stated tolerance, respects the limits it claims, keeps the duration if it
 says so, and gives the same trajectory for the same seed. On hopeless input it returns a status
-instead of raising.
+instead of raising. Every plan is offered the trial's demonstrations (its own recording and other
+trials); only a planner that declares them (``planned_from``) sees them.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tests.helpers import drinking_like_keypoints
+from tests.helpers import drinking_like_demonstrations, drinking_like_keypoints
 from trajbench import registry
 from trajbench.checks import describe_limit_violations, keypoint_errors
 from trajbench.robot import load_profile
@@ -43,10 +44,14 @@ def keypoints() -> Keypoints:
     return drinking_like_keypoints()
 
 
+DEMOS = drinking_like_demonstrations()
+"""The recordings behind the keypoints, offered to every planner."""
+
+
 @pytest.mark.parametrize("spec", SPECS, ids=IDS)
 def test_plans_reasonable_keypoints(spec, keypoints, limits) -> None:
     planner = make(spec)
-    result = planner.plan(keypoints, limits, rng=np.random.default_rng(0))
+    result = planner.plan(keypoints, limits, rng=np.random.default_rng(0), demonstrations=DEMOS)
     assert result.status is Status.OK, f"{spec.id}: {result.status.value}: {result.message}"
     traj = result.trajectory
     assert traj is not None
@@ -64,8 +69,8 @@ def test_plans_reasonable_keypoints(spec, keypoints, limits) -> None:
 @pytest.mark.parametrize("spec", SPECS, ids=IDS)
 def test_same_seed_same_trajectory(spec, keypoints, limits) -> None:
     planner = make(spec)
-    a = planner.plan(keypoints, limits, rng=np.random.default_rng(7))
-    b = make(spec).plan(keypoints, limits, rng=np.random.default_rng(7))
+    a = planner.plan(keypoints, limits, rng=np.random.default_rng(7), demonstrations=DEMOS)
+    b = make(spec).plan(keypoints, limits, rng=np.random.default_rng(7), demonstrations=DEMOS)
     assert a.status == b.status
     assert a.trajectory is not None and b.trajectory is not None
     assert np.array_equal(a.trajectory.q, b.trajectory.q), f"{spec.id}: not deterministic"
@@ -76,7 +81,7 @@ def test_hopeless_limits_give_a_status_not_an_exception(spec, keypoints, limits)
     planner = make(spec)
     tiny = replace(limits, v_max=limits.v_max * 1e-3, v_safe=limits.v_safe * 1e-3,
                    a_max=limits.a_max * 1e-3, j_max=limits.j_max * 1e-3)  # fmt: skip
-    result = planner.plan(keypoints, tiny, rng=np.random.default_rng(0))
+    result = planner.plan(keypoints, tiny, rng=np.random.default_rng(0), demonstrations=DEMOS)
     assert isinstance(result.status, Status)
     if result.status is Status.OK:
         # only a planner that claims no derivative limit may succeed here
@@ -90,10 +95,24 @@ def test_hopeless_limits_give_a_status_not_an_exception(spec, keypoints, limits)
 def test_too_few_keypoints_is_a_status(spec, limits) -> None:
     planner = make(spec)
     kp = Keypoints(np.array([0.0, 1.0]), np.deg2rad([[-10, -20, 60, 0], [-20, -30, 90, -10.0]]))
-    result = planner.plan(kp, limits, rng=np.random.default_rng(0))
+    result = planner.plan(kp, limits, rng=np.random.default_rng(0), demonstrations=DEMOS)
     assert result.status in (Status.OK, Status.INVALID_INPUT), f"{spec.id}: {result.message}"
     if result.status is Status.INVALID_INPUT:
         assert str(planner.min_keypoints) in result.message
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=IDS)
+def test_only_a_planner_that_declares_demonstrations_sees_them(spec, keypoints, limits) -> None:
+    planner = make(spec)
+    if planner.wants_demonstrations():
+        bare = planner.plan(keypoints, limits, rng=np.random.default_rng(0))
+        assert bare.status is Status.INVALID_INPUT and "has none" in bare.message, spec.id
+        return
+    offered = planner.plan(keypoints, limits, rng=np.random.default_rng(3), demonstrations=DEMOS)
+    bare = make(spec).plan(keypoints, limits, rng=np.random.default_rng(3))
+    assert offered.status == bare.status
+    assert offered.trajectory is not None and bare.trajectory is not None
+    assert np.array_equal(offered.trajectory.q, bare.trajectory.q), spec.id
 
 
 def test_retiming_planners_state_where_they_pass_the_keypoints(keypoints, limits) -> None:
@@ -101,7 +120,7 @@ def test_retiming_planners_state_where_they_pass_the_keypoints(keypoints, limits
 
     for name, kwargs in (("toppra", {}), ("bspline-pso", {"n_generations": 10})):
         planner = registry.make(name, **kwargs)
-        result = planner.plan(keypoints, limits, rng=np.random.default_rng(0))
+        result = planner.plan(keypoints, limits, rng=np.random.default_rng(0), demonstrations=DEMOS)
         traj = result.trajectory
         assert traj.keypoint_times is not None, name
         assert keypoint_errors(traj, keypoints).max() <= planner.keypoint_tolerance + 1e-6, name

@@ -117,6 +117,7 @@ def provenance_table(data: ReportData, generated_utc: str) -> Table:
         ("results database", str(data.db_path)),
         ("trials", str(len(data.trials))),
         ("tasks", data.describe_tasks() or "none"),
+        ("planned from", data.describe_planned_from() or "none"),
         ("runs", str(len(data.runs))),
         ("report written (UTC)", f"{generated_utc} by trajbench {__version__}"),
     ]

@@ -106,6 +106,17 @@ class ReportData:
         """``ue-adl/drinking/v1 (15 trials)``, one entry a task."""
         return ", ".join(f"{t or 'task not named'} ({n} trials)" for t, n in self.tasks.items())
 
+    def describe_planned_from(self) -> str:
+        """Which planners saw which data of a trial, one entry a kind of input:
+        ``quintic, spline: keypoints; promp: keypoints + other-trials``."""
+        seen: dict[str, list[str]] = {}
+        column = self.runs.get("planned_from", pd.Series(["keypoints"] * len(self.runs)))
+        for label, kinds in zip(self.runs["label"], column, strict=True):
+            labels = seen.setdefault(" + ".join(str(kinds).split(",")), [])
+            if label not in labels:
+                labels.append(str(label))
+        return "; ".join(f"{', '.join(labels)}: {kinds}" for kinds, labels in seen.items())
+
     metrics: pd.DataFrame
 
     @property
