@@ -48,8 +48,12 @@ from trajbench.types import (
     Trajectory,
 )
 
-DEFAULT_DMP_TOLERANCE = 0.05
-"""Keypoint miss [rad] (about 2.9 deg) a ``dmp`` run accepts as OK by default."""
+DEFAULT_DMP_TOLERANCE = 0.2
+"""Keypoint miss [rad] (about 11.5 deg) a ``dmp`` run accepts as OK by default: a guard against a
+failed imitation, not a promise of passage. The misses come from the start at rest (eq. 14)
+while the recording, trimmed at movement onset, is already moving: the DMP lags the recording
+early in the motion by up to about 5 deg on UE-ADL (more weights do not change it), and the
+lag decays towards the goal (``docs/planners.md``)."""
 
 
 @dataclass(frozen=True)
