@@ -16,8 +16,10 @@ two subjects); its differences are paired on those subjects' trials.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/lfd.py [--data ../shared/data/ue_adl]
 [--subjects ADL001,...] [--side L] [--tasks drinking,...] [--ppo-subjects ADL001,ADL002]
-[--no-validate] [--workers 2] [--out reports/bench-lfd]``; a second run with the same options
-reuses the complete experiments. Bad input exits with code 2 and one line.
+[--no-validate] [--workers 2] [--part both] [--out reports/bench-lfd]``; a second run with the
+same options reuses the complete experiments (``--part lfd`` and ``--part ppo`` in two processes
+run the two suites at once; a final ``--part both`` prints them together). Bad input exits with
+code 2 and one line.
 """
 
 from __future__ import annotations
@@ -60,16 +62,19 @@ def run(args: argparse.Namespace) -> dict[str, list[int]]:
                             fit="record")  # fmt: skip
     executor = LocalExecutor(args.workers)
     validate = None if args.no_validate else "mujoco"
-    main = run_suite(SuiteConfig(str(args.data), args.tasks, base), args.out / "lfd",
-                     executor=executor, progress=False, resume=True, validate=validate)  # fmt: skip
-    out = {t: [e] for t, e in main.experiments.items()}
-    if args.ppo_subjects:
+    out: dict[str, list[int]] = {}
+    if args.part in ("both", "lfd"):
+        main = run_suite(SuiteConfig(str(args.data), args.tasks, base), args.out / "lfd",
+                         executor=executor, progress=False, resume=True,
+                         validate=validate)  # fmt: skip
+        out = {t: [e] for t, e in main.experiments.items()}
+    if args.ppo_subjects and args.part in ("both", "ppo"):
         ppo = replace(base, planners=(BASELINE, "ppo"), subjects=args.ppo_subjects)
         extra = run_suite(SuiteConfig(str(args.data), args.tasks, ppo), args.out / "ppo",
                           executor=executor, progress=False, resume=True,
                           validate=validate)  # fmt: skip
         for t, e in extra.experiments.items():
-            out[t].append(e)
+            out.setdefault(t, []).append(e)
     return out
 
 
@@ -137,6 +142,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="subjects ppo runs on ('' for none)")  # fmt: skip
     parser.add_argument("--no-validate", action="store_true", help="skip the MuJoCo replay")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument(
+        "--part",
+        choices=("both", "lfd", "ppo"),
+        default="both",
+        help="run one suite only (two processes may run the two at once)",
+    )
     parser.add_argument("--out", type=Path, default=Path("reports/bench-lfd"))
     args = parser.parse_args(argv)
 
@@ -152,7 +163,11 @@ def main(argv: list[str] | None = None) -> int:
         frames = []
         print("## Learning from demonstration against keypoints alone\n")
         for task, ids in experiments.items():
-            dbs = [args.out / "lfd" / RESULTS_FILE, args.out / "ppo" / RESULTS_FILE][: len(ids)]
+            dbs = [
+                args.out / part / RESULTS_FILE
+                for part in ("lfd", "ppo")
+                if args.part in ("both", part) and (part == "lfd" or args.ppo_subjects)
+            ]
             parts = [long_metrics(db, e).assign(task=task) for db, e in zip(dbs, ids, strict=True)]
             # ppo's suite repeats quintic on its subjects: keep one quintic row a trial
             frame = pd.concat(parts).drop_duplicates(["trial", "planner", "source", "metric"])

@@ -234,3 +234,9 @@ def test_an_experiment_stores_what_each_planner_saw_and_the_promp_band(tmp_path)
     text = text_table(summarize(outcome.db_path))
     assert ("planned from: quintic: keypoints; promp: keypoints + other-trials; "
             "dmp: keypoints + own-recording") in text  # fmt: skip
+
+
+def test_the_lfd_planners_are_part_of_all_with_their_extra() -> None:
+    chosen = {s.name: s for s in registry.resolve("all")}
+    assert {"promp", "dmp"} <= set(chosen)
+    assert chosen["promp"].extra == chosen["dmp"].extra == "lfd"
