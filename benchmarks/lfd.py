@@ -2,9 +2,10 @@
 casadi-minjerk and ppo on the UE-ADL subjects, every task.
 
 Runs the task suite (``trajbench suite``: one experiment a task, trials the robot cannot do kept
-as ``infeasible``) with the planners, replays every plan on the MuJoCo model (``--validate``),
-then prints, per task and pooled over the tasks, each planner's mean of every figure and its
-paired difference to ``quintic``: the per-trial difference on the trials where both ran OK,
+as ``infeasible``) with the planners on every subject, again on ``--exec-subjects`` with every
+plan replayed on the MuJoCo model (a replay costs seconds: the executed tracking is measured on
+a subset), then prints, per task and pooled over the tasks, each planner's mean of every figure
+and its paired difference to ``quintic``: the per-trial difference on the trials where both ran OK,
 averaged per subject, then the mean over subjects with its bootstrap 95 % interval and the SD
 over subjects (the subject-level spread). Figures: keypoint RMSE and the RMSE to the recorded
 (mirrored) motion over the whole trial (``rmse_recorded``: the motion between the keypoints),
@@ -16,10 +17,10 @@ two subjects); its differences are paired on those subjects' trials.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/lfd.py [--data ../shared/data/ue_adl]
 [--subjects ADL001,...] [--side L] [--tasks drinking,...] [--ppo-subjects ADL001,ADL002]
-[--no-validate] [--workers 2] [--part both] [--out reports/bench-lfd]``; a second run with the
-same options reuses the complete experiments (``--part lfd`` and ``--part ppo`` in two processes
-run the two suites at once; a final ``--part both`` prints them together). Bad input exits with
-code 2 and one line.
+[--exec-subjects ADL001] [--exec-side L] [--no-validate] [--workers 2] [--part all]
+[--out reports/bench-lfd]``; a second run with the same options reuses the complete experiments
+(``--part lfd|exec|ppo`` in separate processes run the suites at once; a final ``--part all``
+prints them together). Bad input exits with code 2 and one line.
 """
 
 from __future__ import annotations
@@ -56,25 +57,34 @@ FIGURES = (  # (label, source, metric, scale)
 )
 
 
-def run(args: argparse.Namespace) -> dict[str, list[int]]:
-    """Run (or reuse) the suites; per task, the experiment ids holding its runs."""
+PARTS = ("lfd", "exec", "ppo")
+"""The suites: every planner but ppo on every subject (plan figures), the same on the
+``--exec-subjects`` replayed on MuJoCo (executed tracking), and ppo with quintic on
+``--ppo-subjects``."""
+
+
+def run(args: argparse.Namespace) -> dict[str, list[tuple[Path, int]]]:
+    """Run (or reuse) the suites; per task, (database, experiment id) of each part run."""
     base = ExperimentConfig(planners=PLANNERS, subjects=args.subjects, side=args.side,
                             fit="record")  # fmt: skip
+    configs = {
+        "lfd": (base, None),
+        "exec": (replace(base, subjects=args.exec_subjects, side=args.exec_side), "mujoco"),
+        "ppo": (replace(base, planners=(BASELINE, "ppo"), subjects=args.ppo_subjects), None),
+    }
     executor = LocalExecutor(args.workers)
-    validate = None if args.no_validate else "mujoco"
-    out: dict[str, list[int]] = {}
-    if args.part in ("both", "lfd"):
-        main = run_suite(SuiteConfig(str(args.data), args.tasks, base), args.out / "lfd",
-                         executor=executor, progress=False, resume=True,
-                         validate=validate)  # fmt: skip
-        out = {t: [e] for t, e in main.experiments.items()}
-    if args.ppo_subjects and args.part in ("both", "ppo"):
-        ppo = replace(base, planners=(BASELINE, "ppo"), subjects=args.ppo_subjects)
-        extra = run_suite(SuiteConfig(str(args.data), args.tasks, ppo), args.out / "ppo",
+    out: dict[str, list[tuple[Path, int]]] = {}
+    for part in PARTS:
+        config, validate = configs[part]
+        if args.part not in ("all", part) or (part == "exec" and args.no_validate):
+            continue
+        if part == "ppo" and not args.ppo_subjects:
+            continue
+        suite = run_suite(SuiteConfig(str(args.data), args.tasks, config), args.out / part,
                           executor=executor, progress=False, resume=True,
                           validate=validate)  # fmt: skip
-        for t, e in extra.experiments.items():
-            out.setdefault(t, []).append(e)
+        for task, eid in suite.experiments.items():
+            out.setdefault(task, []).append((args.out / part / RESULTS_FILE, eid))
     return out
 
 
@@ -144,10 +154,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument(
         "--part",
-        choices=("both", "lfd", "ppo"),
-        default="both",
-        help="run one suite only (two processes may run the two at once)",
+        choices=("all", *PARTS),
+        default="all",
+        help="run one suite only (processes may run the parts at once)",
     )
+    parser.add_argument("--exec-subjects", default="ADL001", help="subjects replayed on MuJoCo")
+    parser.add_argument("--exec-side", default="L", choices=("L", "R"), help="their arm")
     parser.add_argument("--out", type=Path, default=Path("reports/bench-lfd"))
     args = parser.parse_args(argv)
 
@@ -155,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         return tuple(s.strip() for s in text.split(",") if s.strip()) if text else None
 
     args.subjects, args.ppo_subjects = split(args.subjects), split(args.ppo_subjects)
+    args.exec_subjects = split(args.exec_subjects)
     args.tasks = split(args.tasks) or tuple(TASKS)
     try:
         start = time.perf_counter()
@@ -162,18 +175,14 @@ def main(argv: list[str] | None = None) -> int:
         elapsed = time.perf_counter() - start
         frames = []
         print("## Learning from demonstration against keypoints alone\n")
-        for task, ids in experiments.items():
-            dbs = [
-                args.out / part / RESULTS_FILE
-                for part in ("lfd", "ppo")
-                if args.part in ("both", part) and (part == "lfd" or args.ppo_subjects)
-            ]
-            parts = [long_metrics(db, e).assign(task=task) for db, e in zip(dbs, ids, strict=True)]
-            # ppo's suite repeats quintic on its subjects: keep one quintic row a trial
+        for task, found in experiments.items():
+            parts = [long_metrics(db, e).assign(task=task) for db, e in found]
+            # the parts repeat planners on their subjects: one row a (trial, planner, figure)
             frame = pd.concat(parts).drop_duplicates(["trial", "planner", "source", "metric"])
             frames.append(frame)
             print(f"runs of {task}:")
-            for db, e in zip(dbs, ids, strict=True):
+            for db, e in found:
+                print(f"{db.parent.name}:")
                 print("\n".join(status_lines(db, e)))
             print()
             print("\n".join(table(frame, task, ["casadi-minjerk", "promp", "dmp", "ppo"])))
