@@ -52,6 +52,11 @@ PROMP_KEYPOINT_TOL = 1e-9
 """Largest keypoint error [rad] of the conditioned mean at the keypoint phases; a larger one is
 a failed conditioning (``solver_failed``), not a plan."""
 
+REFINEMENTS = 2
+"""Passes of iterative refinement of the conditioned mean: the update's round-off grows with the
+condition number of Φ Σ Φᵀ (up to ~1e9 on UE-ADL), and one pass brings a miss of ~1e-9 rad back to
+round-off of the keypoints themselves."""
+
 MIN_DEMONSTRATIONS = 2
 """Fewest other trials a ProMP is learned from (a covariance needs two)."""
 
@@ -155,6 +160,8 @@ class ProMPPlanner(Planner):
         except (sla.LinAlgError, ValueError) as exc:
             raise PlanFailure(Status.SOLVER_FAILED, f"promp: conditioning failed: {exc}") from None
         mean_c = mean + gain @ (y - big @ mean)
+        for _ in range(REFINEMENTS):  # iterative refinement: round-off grows with cond(ΦΣΦᵀ)
+            mean_c = mean_c + gain @ (y - big @ mean_c)
         cov_c = cov - gain @ big @ cov
         miss = float(np.abs(big @ mean_c - y).max())
         info: dict[str, Any] = {

@@ -240,3 +240,20 @@ def test_the_lfd_planners_are_part_of_all_with_their_extra() -> None:
     chosen = {s.name: s for s in registry.resolve("all")}
     assert {"promp", "dmp"} <= set(chosen)
     assert chosen["promp"].extra == chosen["dmp"].extra == "lfd"
+
+
+@pytest.mark.shared
+def test_promp_passes_the_keypoints_of_an_ill_conditioned_trial(shared_data) -> None:
+    """ADL004/CR3: Φ Σ Φᵀ has a condition number of ~4.5e8, and one conditioning update missed
+    a keypoint by 1.5e-9 rad; iterative refinement brings it to round-off."""
+    from trajbench.experiment import ExperimentConfig, prepare_trials
+
+    config = ExperimentConfig(dataset=f"ue-adl/comb-hair/v1:{shared_data / 'ue_adl'}",
+                              subjects=("ADL004",), side="R", fit="record")  # fmt: skip
+    trial = next(t for t in prepare_trials(config, config.limits) if t.trial == "ADL004/CR3")
+    result = registry.make("promp").plan(trial.keypoints, config.limits,
+                                         rng=np.random.default_rng(0),
+                                         demonstrations=trial.demonstrations())  # fmt: skip
+    assert result.ok, result.message
+    assert result.info["gram_condition"] > 1e8
+    assert result.info["keypoint_error_model"] < 1e-12
