@@ -176,7 +176,11 @@ def main(argv: list[str] | None = None) -> int:
         frames = []
         print("## Learning from demonstration against keypoints alone\n")
         for task, found in experiments.items():
-            parts = [long_metrics(db, e).assign(task=task) for db, e in found]
+            # executed figures from the replayed part only, plan figures from the others
+            parts = []
+            for db, e in found:
+                m = long_metrics(db, e).assign(task=task)
+                parts.append(m[(m["source"] == "mujoco") == (db.parent.name == "exec")])
             # the parts repeat planners on their subjects: one row a (trial, planner, figure)
             frame = pd.concat(parts).drop_duplicates(["trial", "planner", "source", "metric"])
             frames.append(frame)

@@ -64,21 +64,35 @@ SPREAD_SERIES = "promp_sd"
 """The run's series of the conditioned standard deviation [rad], one a joint ``1``..``4``."""
 
 
+AUTO_WEIGHTS = 0
+"""``n_weights`` meaning K + 1. Every weight beyond the K that the keypoints fix is a degree of
+freedom the few demonstrations (4 on UE-ADL) barely constrain, and the conditioned mean spends it
+on wiggles: on reach-forward (K = 5) n = 25 gave 100-1600 times quintic's jerk cost and
+2.6-5.0 deg RMSE to the recorded motion, n = 6 1.3-1.7 times and 0.6-0.9 deg
+(``docs/planners.md``)."""
+
+
+def weights_for(n_weights: int, n_keypoints: int) -> int:
+    """The weights per joint: ``n_weights``, or K + 1 for :data:`AUTO_WEIGHTS`."""
+    return n_keypoints + 1 if n_weights == AUTO_WEIGHTS else n_weights
+
+
 @dataclass(frozen=True)
 class ProMPSettings(PlannerSettings):
     """Settings of :class:`ProMPPlanner`.
 
     Attributes:
         dt: output sample period [s].
-        n_weights: basis functions per joint n; must exceed the number of keypoints K.
+        n_weights: basis functions per joint n; must exceed the number of keypoints K; 0 (the
+            default) takes n = K + 1, the fewest that pass the keypoints.
         phase_samples: phases each demonstration is resampled onto for learning.
         em_iterations: most EM iterations of ``ProMP.imitate``.
         em_min_delta: EM stops when the weight mean moves less than this.
     """
 
     owner: ClassVar[str] = "promp"
-    n_weights: int = setting(25, bounds=(2, 200),
-                             doc="basis functions per joint (more than the keypoints)")  # fmt: skip
+    n_weights: int = setting(AUTO_WEIGHTS, bounds=(0, 200),
+                             doc="basis functions per joint, > K (0: K + 1)")  # fmt: skip
     phase_samples: int = setting(100, bounds=(10, 2000),
                                  doc="phases each demonstration is resampled onto")  # fmt: skip
     em_iterations: int = setting(1000, bounds=(1, 100000), doc="most EM iterations")
@@ -114,8 +128,9 @@ class ProMPPlanner(Planner):
     def _plan(self, keypoints: Keypoints, limits: Limits, rng: np.random.Generator) -> PlanOutput:
         raise PlanFailure(Status.INVALID_INPUT, "promp learns from the other trials: none given")
 
-    def learn(self, demonstrations: Demonstrations) -> Any:
-        """The library's ProMP learned from ``demonstrations.others`` (EM, ``ProMP.imitate``).
+    def learn(self, demonstrations: Demonstrations, n_weights: int) -> Any:
+        """The library's ProMP of ``n_weights`` weights per joint learned from
+        ``demonstrations.others`` (EM, ``ProMP.imitate``).
 
         Raises:
             PlanFailure: INVALID_INPUT with fewer than :data:`MIN_DEMONSTRATIONS` trials.
@@ -130,7 +145,7 @@ class ProMPPlanner(Planner):
                 f"promp learns from at least {MIN_DEMONSTRATIONS} other trials of the same "
                 f"subject, task and arm; {demonstrations.trial or 'the trial'} has {len(others)}",
             )
-        promp = import_library("promp").ProMP(N_JOINTS, s.n_weights)
+        promp = import_library("promp").ProMP(N_JOINTS, n_weights)
         phases = np.linspace(0.0, 1.0, s.phase_samples)
         ts = np.stack([phases.copy() for _ in others])  # the library rescales these in place
         ys = np.stack([on_phase(o, s.phase_samples) for o in others])
@@ -146,10 +161,11 @@ class ProMPPlanner(Planner):
     ) -> PlanOutput:
         s = self.settings
         assert isinstance(s, ProMPSettings)
-        reason = weights_reason(s.n_weights, keypoints.count)
+        n = weights_for(s.n_weights, keypoints.count)
+        reason = weights_reason(n, keypoints.count)
         if reason:
             raise PlanFailure(Status.INVALID_INPUT, reason)
-        promp = self.learn(demonstrations)
+        promp = self.learn(demonstrations, n)
         mean, cov = np.asarray(promp.weight_mean, float), np.asarray(promp.weight_cov, float)
         phi_k = basis(promp, keypoints.t / keypoints.duration)  # (K, n)
         big = sla.block_diag(*[phi_k] * N_JOINTS)  # (4K, 4n), joint-major as the library's
@@ -179,7 +195,7 @@ class ProMPPlanner(Planner):
             )
         grid = output_grid(keypoints.duration, self.dt)
         phi = basis(promp, grid / grid[-1])  # (N, n)
-        n = s.n_weights
+        info["n_weights"] = n
         q = np.stack([phi @ mean_c[j * n : (j + 1) * n] for j in range(N_JOINTS)], axis=1)
         info["joint_series"] = {SPREAD_SERIES: spread(phi, cov_c, n)}
         return PlanOutput(Trajectory(self.dt, q), info)

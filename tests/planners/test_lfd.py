@@ -111,7 +111,8 @@ def test_promp_needs_two_other_trials() -> None:
 
 
 def test_promp_spread_is_zero_at_the_keypoints_and_open_between() -> None:
-    result = _plan("promp")
+    """With 25 weights for 20 keypoints (5 free per joint); the default K + 1 leaves one."""
+    result = _plan("promp", n_weights=25)
     sd = np.asarray(result.info["joint_series"][SPREAD_SERIES])
     traj = result.trajectory
     assert sd.shape == traj.q.shape
@@ -172,6 +173,11 @@ def test_without_the_library_a_run_is_missing_dependency(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "movement_primitives.promp", None)
     result = _plan("promp")
     assert result.status is Status.MISSING_DEPENDENCY and "trajbench[lfd]" in result.message
+
+
+def test_promp_takes_one_weight_more_than_keypoints_by_default() -> None:
+    assert _plan("promp").info["n_weights"] == KP.count + 1
+    assert _plan("promp", n_weights=30).info["n_weights"] == 30
 
 
 def test_fixed_seed_gives_the_same_promp_plan() -> None:
