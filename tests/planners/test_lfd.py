@@ -263,3 +263,17 @@ def test_promp_passes_the_keypoints_of_an_ill_conditioned_trial(shared_data) -> 
     assert result.ok, result.message
     assert result.info["gram_condition"] > 1e8
     assert result.info["keypoint_error_model"] < 1e-12
+
+
+def test_promp_default_weights_keep_a_few_keypoints_smooth() -> None:
+    """Five keypoints: K + 1 weights stay below quintic's jerk cost (0.53 of it), 25 weights
+    leave 20 free per joint that the demonstrations barely constrain (13 times)."""
+    from trajbench.curves import jerk_cost
+
+    kp = drinking_like_keypoints(k=5)
+    quintic = jerk_cost(
+        registry.make("quintic").plan(kp, LIMITS, rng=np.random.default_rng(0)).trajectory
+    )
+    default = jerk_cost(_plan("promp", kp=kp).trajectory)
+    many = jerk_cost(_plan("promp", kp=kp, n_weights=25).trajectory)
+    assert default.sum() < quintic.sum() < many.sum()
