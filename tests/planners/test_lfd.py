@@ -277,3 +277,26 @@ def test_promp_default_weights_keep_a_few_keypoints_smooth() -> None:
     default = jerk_cost(_plan("promp", kp=kp).trajectory)
     many = jerk_cost(_plan("promp", kp=kp, n_weights=25).trajectory)
     assert default.sum() < quintic.sum() < many.sum()
+
+
+@pytest.mark.shared
+def test_the_lfd_planners_in_the_task_suite_and_the_report(shared_data, tmp_path) -> None:
+    from click.testing import CliRunner
+
+    from trajbench.cli import main
+    from trajbench.report.content import build_content
+    from trajbench.store import ResultsStore
+
+    out = tmp_path / "suite"
+    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL001",
+            "--side", "L", "--planners", "quintic,promp,dmp", "--tasks", "drinking",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    board = (out / "leaderboard.md").read_text(encoding="utf-8")
+    assert "| promp | 5/5" in board and "| dmp |" in board
+    with ResultsStore(out / "results.sqlite") as store:
+        content = build_content(store)
+    rows = dict(content.provenance.rows)
+    assert rows["planned from"] == ("quintic: keypoints; promp: keypoints + other-trials; "
+                                    "dmp: keypoints + own-recording")  # fmt: skip
