@@ -9,16 +9,17 @@ only on the task. This module sits below both the runner and the executors.
 from __future__ import annotations
 
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.planners.base import PlannerSettings
 from trajbench.registry import PlannerSpec
-from trajbench.types import JointSeries, Keypoints, Limits, Status
+from trajbench.types import KEYPOINTS_DATA, Demonstrations, JointSeries, Keypoints, Limits, Status
 
 OPTIMUM_INFO = "jerk_cost_optimum"
 """The run-info key of the jerk-cost optima's statuses (:mod:`trajbench.optimum`): ratio name
@@ -26,6 +27,20 @@ OPTIMUM_INFO = "jerk_cost_optimum"
 
 SeriesRow = tuple[str, str, float, NDArray[np.float64]]
 """A stored time series: (name, joint, step [s or episodes], values, shape (M,))."""
+
+
+def series_rows(series: Mapping[str, ArrayLike], step: float) -> tuple[SeriesRow, ...]:
+    """Stored rows of named series: one a joint (``"1"``..``"4"``) of each (N, 4) series, one
+    (``"all"``) of each 1-D series; ``step`` is their sample step [s]."""
+    rows: list[SeriesRow] = []
+    for name, values in series.items():
+        arr = np.asarray(values, dtype=float)
+        if arr.ndim == 2:
+            rows += [(name, str(j + 1), step, arr[:, j]) for j in range(arr.shape[1])]
+        else:
+            rows.append((name, "all", step, arr))
+    return tuple(rows)
+
 
 ProgressRow = tuple[str, int, str, NDArray[np.float64]]
 """A stored progress series: (name, seed, step unit (``update``, ``episode``, ``iteration``),
@@ -54,6 +69,9 @@ class TrialInput:
             :func:`trajbench.data.ue_adl.task_motion_problem`), or ``""``; every run of such a
             trial is ``invalid_input`` with this reason and plans nothing (``fit="record"``;
             the other fits refuse the dataset).
+        others: the mirrored, fitted recordings of the other trials of the same subject, task
+            and arm in the experiment (never this trial; none of a trial the robot cannot do);
+            carried only by the tasks of a planner that learns from them.
     """
 
     trial: str
@@ -63,6 +81,11 @@ class TrialInput:
     notices: tuple[str, ...] = ()
     infeasible: str = ""
     unusable: str = ""
+    others: tuple[JointSeries, ...] = ()
+
+    def demonstrations(self) -> Demonstrations:
+        """The trial's recorded motions a learning-from-demonstration planner may see."""
+        return Demonstrations(self.recorded, self.others, self.trial)
 
     @property
     def task(self) -> str:
@@ -93,6 +116,7 @@ class RunRecord:
         keypoint_tolerance: the largest keypoint error [rad] the planner allows, when known.
         passage_times: when the plan passes each keypoint [s], shape (K,), for a planner that
             retimes the motion; None when it keeps the keypoints' own times.
+        planned_from: what of the trial the planner saw (``Planner.planned_from``).
     """
 
     trial: str
@@ -111,6 +135,7 @@ class RunRecord:
     keypoint_tolerance: float | None = None
     passage_times: tuple[float, ...] | None = field(default=None)
     progress: tuple[ProgressRow, ...] = ()
+    planned_from: tuple[str, ...] = (KEYPOINTS_DATA,)
 
     def metric(self, name: str, joint: str = "all") -> float | None:
         """The value of one metric row, or None when the record has none."""
@@ -127,6 +152,7 @@ class Task:
         settings: the planner's resolved settings.
         seed: the run's seed.
         limits: the experiment's joint limits.
+        planned_from: what of the trial the planner sees (``Planner.planned_from``).
     """
 
     trial: TrialInput
@@ -134,6 +160,7 @@ class Task:
     settings: PlannerSettings
     seed: int
     limits: Limits
+    planned_from: tuple[str, ...] = (KEYPOINTS_DATA,)
 
     @property
     def planner_id(self) -> str:
@@ -158,6 +185,7 @@ class Task:
             params=self.settings.to_dict(),
             info=dict(info or {}),
             metrics=(MetricRow("all", "plan_time", float("nan")),),
+            planned_from=self.planned_from,
         )
 
 

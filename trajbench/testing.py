@@ -20,6 +20,7 @@ the default robot profile's limits (:func:`trajbench.robot.load_profile`) with a
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -28,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from trajbench.checks import describe_limit_violations, keypoint_errors
-from trajbench.types import Keypoints, Limits, Status
+from trajbench.types import Demonstrations, JointSeries, Keypoints, Limits, Status
 
 if TYPE_CHECKING:
     from trajbench.planners.base import Planner
@@ -59,30 +60,60 @@ def drinking_like_keypoints(k: int = 20, duration: float = DRINK_DURATION_S) -> 
         Keypoints with t (K,) [s] and q (K, 4) [rad].
     """
     t = np.round(np.linspace(0.0, duration, k) * 100) / 100
-    s = t / duration
+    return Keypoints(t, drinking_angles(t / duration), source="synthetic/drinking")
+
+
+def drinking_angles(s: np.ndarray, reach: float = 1.0, lean: float = 0.0) -> np.ndarray:
+    """Joint angles [rad], shape (N, 4), of the drinking-like motion at phases ``s`` in [0, 1];
+    ``reach`` scales the excursion, ``lean`` [deg] shifts the shoulder flexion mid-motion."""
     bump = np.sin(np.pi * s) ** 2  # out to the mouth and back
-    q = np.deg2rad(
+    return np.deg2rad(
         np.stack(
             [
-                -15 - 20 * bump + 5 * np.sin(2 * np.pi * s),  # shoulder horizontal ab/adduction
-                -20 - 25 * bump,  # shoulder flexion (UE-ADL sign)
-                70 + 45 * bump,  # elbow flexion
-                -5 - 30 * np.sin(np.pi * s) ** 4,  # forearm pronation
+                -15 - 20 * reach * bump + 5 * np.sin(2 * np.pi * s),  # shoulder horizontal ab/add
+                -20 - (25 * reach + lean) * bump,  # shoulder flexion (UE-ADL sign)
+                70 + 45 * reach * bump,  # elbow flexion
+                -5 - 30 * reach * np.sin(np.pi * s) ** 4,  # forearm pronation
             ],
             axis=-1,
         )
     )
-    return Keypoints(t, q, source="synthetic/drinking")
+
+
+def drinking_like_demonstrations(
+    duration: float = DRINK_DURATION_S, n_others: int = 4
+) -> Demonstrations:
+    """The recordings behind :func:`drinking_like_keypoints`: the trial's own 100 Hz motion
+    (its keypoints are samples of it) and ``n_others`` other trials, each with its own reach,
+    lean and duration (the other trials of a subject differ a little)."""
+
+    def series(trial: str, dur: float, reach: float, lean: float) -> JointSeries:
+        t = np.arange(round(dur * 100) + 1) / 100
+        return JointSeries(t, drinking_angles(t / t[-1], reach, lean), source=f"synthetic/{trial}",
+                           subject="SYN01", trial=trial, task="synthetic/drinking")  # fmt: skip
+
+    others = tuple(
+        series(f"DR{i + 2}", duration * (0.9 + 0.05 * i), 0.9 + 0.06 * i, 4.0 * (i - 1.5))
+        for i in range(n_others)
+    )
+    return Demonstrations(series("DR1", duration, 1.0, 0.0), others, trial="SYN01/DR1")
 
 
 def _rng(seed: int = CONTRACT_SEED) -> np.random.Generator:
     return np.random.default_rng(seed)
 
 
+@functools.cache
+def _demonstrations() -> Demonstrations:
+    """The recordings offered to every plan of the checks (:func:`drinking_like_demonstrations`):
+    only a planner that declares them (``planned_from``) sees them."""
+    return drinking_like_demonstrations()
+
+
 def check_plans(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> list[str]:
     """The ``plans`` check: what is wrong with a plan of reasonable keypoints ([] if nothing)."""
     planner = make()
-    result = planner.plan(keypoints, limits, rng=_rng())
+    result = planner.plan(keypoints, limits, rng=_rng(), demonstrations=_demonstrations())
     if result.status is not Status.OK:
         return [f"status {result.status.value}: {result.message}"]
     traj = result.trajectory
@@ -108,8 +139,8 @@ def check_plans(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> l
 
 def check_deterministic(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> list[str]:
     """The ``deterministic`` check: two fresh planners, seed 7, the same samples."""
-    a = make().plan(keypoints, limits, rng=_rng(7))
-    b = make().plan(keypoints, limits, rng=_rng(7))
+    a = make().plan(keypoints, limits, rng=_rng(7), demonstrations=_demonstrations())
+    b = make().plan(keypoints, limits, rng=_rng(7), demonstrations=_demonstrations())
     if a.status != b.status:
         return [f"statuses differ: {a.status.value} and {b.status.value}"]
     if a.trajectory is None or b.trajectory is None:
@@ -127,7 +158,7 @@ def check_hopeless_limits(make: PlannerFactory, keypoints: Keypoints, limits: Li
     s = HOPELESS_SCALE
     tiny = replace(limits, v_max=limits.v_max * s, v_safe=limits.v_safe * s,
                    a_max=limits.a_max * s, j_max=limits.j_max * s)  # fmt: skip
-    result = planner.plan(keypoints, tiny, rng=_rng())
+    result = planner.plan(keypoints, tiny, rng=_rng(), demonstrations=_demonstrations())
     if not isinstance(result.status, Status):
         return [f"plan() returned status {result.status!r}, not a Status"]
     if result.status is Status.OK:
@@ -150,12 +181,35 @@ def check_too_few_keypoints(
     planner = make()
     q = np.deg2rad(np.array([[-10.0, -20.0, 60.0, 0.0], [-20.0, -30.0, 90.0, -10.0]]))
     kp = Keypoints(np.array([0.0, 1.0]), q)
-    result = planner.plan(kp, limits, rng=_rng())
+    result = planner.plan(kp, limits, rng=_rng(), demonstrations=_demonstrations())
     if result.status not in (Status.OK, Status.INVALID_INPUT):
         return [f"status {result.status.value}: {result.message}"]
     if result.status is Status.INVALID_INPUT and str(planner.min_keypoints) not in result.message:
         return [f"invalid_input without naming min_keypoints={planner.min_keypoints}: "
                 f"{result.message}"]  # fmt: skip
+    return []
+
+
+def check_demonstrations(make: PlannerFactory, keypoints: Keypoints, limits: Limits) -> list[str]:
+    """The ``demonstrations`` check: a planner that does not declare demonstrations plans the
+    same with and without them; one that declares them refuses to plan without them."""
+    planner = make()
+    if planner.wants_demonstrations():
+        bare = planner.plan(keypoints, limits, rng=_rng())
+        if bare.status is not Status.INVALID_INPUT:
+            return [f"declares demonstrations but planned without them: {bare.status.value}"]
+        return []
+    offered = planner.plan(keypoints, limits, rng=_rng(3), demonstrations=_demonstrations())
+    bare = make().plan(keypoints, limits, rng=_rng(3))
+    if offered.status != bare.status:
+        return [f"demonstrations it does not declare changed its status: {bare.status.value} "
+                f"without, {offered.status.value} with"]  # fmt: skip
+    a, b = offered.trajectory, bare.trajectory
+    if a is not None and b is not None and not np.array_equal(a.q, b.q):
+        again = make().plan(keypoints, limits, rng=_rng(3)).trajectory
+        if again is None or not np.array_equal(again.q, b.q):
+            return []  # not deterministic: the ``deterministic`` check says so
+        return ["demonstrations it does not declare changed its plan"]
     return []
 
 
@@ -182,6 +236,8 @@ CONTRACT_CHECKS: tuple[ContractCheck, ...] = (
                   check_hopeless_limits),
     ContractCheck("too-few-keypoints", "two keypoints: ok, or invalid_input naming "
                   "min_keypoints", check_too_few_keypoints),
+    ContractCheck("demonstrations", "sees the trial's recordings only if it declares them "
+                  "(planned_from)", check_demonstrations),
 )  # fmt: skip
 """Every check of the planner contract, in the order they run."""
 

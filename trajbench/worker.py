@@ -14,7 +14,7 @@ from trajbench.errors import TrajbenchError
 from trajbench.interrupts import raise_if_pending
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.optimum import with_jerk_cost_ratios
-from trajbench.tasks import PROGRESS_INFO, ProgressRow, RunRecord, Task, task_rng
+from trajbench.tasks import PROGRESS_INFO, ProgressRow, RunRecord, Task, series_rows, task_rng
 from trajbench.types import Status
 
 
@@ -43,7 +43,9 @@ def _plan_and_score(task: Task) -> RunRecord:
         status = Status.MISSING_DEPENDENCY if isinstance(exc, ImportError) else Status.INVALID_INPUT
         return task.failed(status, str(exc))
     rng = task_rng(task.seed, task.trial.trial, spec.name)
-    result = planner.plan(task.trial.keypoints, task.limits, rng=rng)
+    demonstrations = task.trial.demonstrations() if planner.wants_demonstrations() else None
+    result = planner.plan(task.trial.keypoints, task.limits, rng=rng,
+                          demonstrations=demonstrations)  # fmt: skip
     info = dict(result.info)
     series = tuple(
         (name, "all", 1.0, np.asarray(values, dtype=float))
@@ -53,6 +55,8 @@ def _plan_and_score(task: Task) -> RunRecord:
         (str(name), int(seed), str(step), np.asarray(values, dtype=float).ravel())
         for name, seed, step, values in info.pop(PROGRESS_INFO, ())
     )
+    # a planner's (N, 4) time series on its output grid (promp's spread): one a joint, step dt
+    series += series_rows(info.pop("joint_series", {}), float(task.settings.dt))
     traj = result.trajectory
     if traj is not None:
         metrics = tuple(
@@ -81,5 +85,6 @@ def _plan_and_score(task: Task) -> RunRecord:
         keypoint_tolerance=float(planner.keypoint_tolerance),
         passage_times=passage,
         progress=progress,
+        planned_from=tuple(planner.planned_from),
     )
     return with_jerk_cost_ratios(record, task.trial.keypoints, task.limits)

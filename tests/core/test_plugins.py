@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from tests.helpers import REPO
-from trajbench.testing import check_planner, shadowed_install
+from trajbench.testing import CONTRACT_CHECKS, check_planner, shadowed_install
 
 TRAJBENCH = [sys.executable, "-m", "trajbench.cli"]
 
@@ -86,7 +86,7 @@ def test_the_template_installs_lists_its_description_and_meets_the_contract(tmp_
     checked = _trajbench(site, "check-planner", "my-planner",
                          "--planner-opt", "my-planner.hold_s=0.2", cwd=tmp_path)  # fmt: skip
     assert checked.returncode == 0, checked.stdout + checked.stderr
-    assert checked.stdout.count("PASS") == 4 and "4 of 4 checks passed" in checked.stdout
+    assert checked.stdout.count("PASS") == 5 and "5 of 5 checks passed" in checked.stdout
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(REPO)])}
     own = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                           str(template / "tests")], capture_output=True, text=True, env=env,
@@ -127,7 +127,7 @@ def test_check_planner_fails_a_broken_plug_in_and_names_what_broke(tmp_path: Pat
     assert "FAIL  deterministic" in out and "the same seed gave different trajectories" in out
     assert "FAIL  plans" in out and re.search(r"keypoint \d+ missed by", out), "noise: any one"
     assert "PASS  hopeless-limits" in out, "a limit_violation status is a status"
-    assert "from noisy-plugin 1.0" in out and "1 of 4 checks passed" in out
+    assert "from noisy-plugin 1.0" in out and "2 of 5 checks passed" in out
 
 
 def test_check_planner_reports_an_exception_as_a_failed_check() -> None:
@@ -135,7 +135,7 @@ def test_check_planner_reports_an_exception_as_a_failed_check() -> None:
         raise RuntimeError("constructor bug")
 
     results = check_planner(broken)
-    assert [r.passed for r in results] == [False] * 4
+    assert [r.passed for r in results] == [False] * len(CONTRACT_CHECKS)
     assert all("raised RuntimeError: constructor bug" in r.problems[0] for r in results)
 
 

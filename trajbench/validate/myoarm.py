@@ -593,8 +593,8 @@ def validate_myoarm(
     """
     from tqdm import tqdm
 
+    from trajbench.tasks import series_rows
     from trajbench.validate.anthropometry import subject_for_trial
-    from trajbench.validate.results import _series_rows
 
     done = 0
     violations: list[tuple[int, str, str, RangeViolation]] = []
@@ -608,7 +608,7 @@ def validate_myoarm(
                                     arm=arm_defaults)  # fmt: skip
         result = myo_replay(Trajectory(*stored), load_myoarm(subject))
         store.add_execution(int(run.id), SOURCE, result.metric_rows(),
-                            series=_series_rows(result.series(), result.planned.dt))  # fmt: skip
+                            series=series_rows(result.series(), result.planned.dt))  # fmt: skip
         violations += [(int(run.id), str(run.trial), str(run.planner), v)
                        for v in result.violations]  # fmt: skip
         done += 1

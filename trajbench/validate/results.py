@@ -23,6 +23,7 @@ from trajbench.errors import InputError, TrajbenchError
 from trajbench.metrics.catalogue import MetricRow
 from trajbench.robot import load_profile
 from trajbench.store import ResultsStore, results_db
+from trajbench.tasks import series_rows
 from trajbench.types import Trajectory
 from trajbench.validate.drive import DriveSettings, default_drive
 from trajbench.validate.family import plant_source
@@ -61,20 +62,6 @@ class ValidationSummary:
     def attempted(self) -> int:
         """Runs with a plan that were executed or failed to be."""
         return self.runs + len(self.failed)
-
-
-def _series_rows(
-    series: dict[str, np.ndarray], dt: float
-) -> list[tuple[str, str, float, np.ndarray]]:
-    """(name, joint, step, values) rows: one per joint of each (N, 4) series."""
-    rows = []
-    for name, values in series.items():
-        arr = np.asarray(values, dtype=float)
-        if arr.ndim == 2:
-            rows += [(name, str(j + 1), dt, arr[:, j]) for j in range(arr.shape[1])]
-        else:
-            rows.append((name, "all", dt, arr))
-    return rows
 
 
 def check_drive_use(drive: DriveSettings | None, *, source: str, mode: str) -> None:
@@ -240,7 +227,7 @@ def validate_results(
                 metrics,
                 q=np.asarray(result.executed.q),
                 dt=result.executed.dt,
-                series=_series_rows(result.series(), result.executed.dt),
+                series=series_rows(result.series(), result.executed.dt),
             )
             for k, plant in enumerate(family, start=1):
                 on_plant = replay_on(Trajectory(dt, q), models[key], plant)
