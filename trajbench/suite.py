@@ -231,6 +231,7 @@ class TaskResult:
         claims: the paper's headline claims on this task, every reading, as the task's report
             checks them (``ppo`` against ``quintic``, and against the reference it corrected:
             what the learning adds); empty without runs of both.
+        versions: the package versions the experiment ran with (as stored with it).
         family: per planner, on how many plants of the stored plant family its executed
             tracking RMS is lower or higher than ``quintic``'s (empty: no family).
     """
@@ -246,6 +247,7 @@ class TaskResult:
     plan_time_ms: Mapping[str, float]
     claims: tuple[ClaimResult, ...] = ()
     family: Mapping[str, str] = field(default_factory=dict)
+    versions: Mapping[str, str] = field(default_factory=dict)
 
     def success(self, planner: str) -> float:
         """OK runs of all runs [%]."""
@@ -305,7 +307,8 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
     if {PAPER_PLANNER, BASELINE_PLANNER} <= set(plan_set.labels):
         reference = learning_reference(runs[runs["label"] == PAPER_PLANNER]["settings"])
         executed = {source: build_run_set(data, source=source) for source in data.sources}
-        claims = tuple(check_claims(plan_set, executed, reference))
+        plants = [build_run_set(data, source=source) for source in data.family_sources]
+        claims = tuple(check_claims(plan_set, executed, reference, family=plants))
     return TaskResult(
         task=task,
         experiment_id=experiment_id,
@@ -321,6 +324,7 @@ def task_result(store: ResultsStore, task: str, experiment_id: int) -> TaskResul
         plan_time_ms={str(k): 1e3 * float(v) for k, v in times.items() if np.isfinite(v)},
         claims=claims,
         family=family,
+        versions={str(k): str(v) for k, v in data.experiment["versions"].items()},
     )
 
 
@@ -437,10 +441,29 @@ def leaderboard_markdown(board: Leaderboard, settings: Mapping[str, Any] | None 
         n = sum((p, RANK_METRIC) in r.cells for r in board.tasks)
         lines.append(f"| {p} | {board.mean_rank[p]:.2f} | {n} |")
     lines += _claims_markdown(board)
+    versions = _versions(board)
+    if versions:
+        lines += ["", "## Versions", "", "| package | version |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in versions.items()]
     if settings:
         lines += ["", "## Settings", "", "| planner | settings |", "|---|---|"]
         lines += [f"| {p} | `{s}` |" for p, s in settings.items()]
     return "\n".join(lines) + "\n"
+
+
+def _versions(board: Leaderboard) -> dict[str, str]:
+    """The package versions of the tasks' experiments; a package whose version differs between
+    tasks lists them all (``1.2 (drinking), 1.3 (comb hair)``)."""
+    found: dict[str, dict[str, list[str]]] = {}
+    for r in board.tasks:
+        for name, version in r.versions.items():
+            found.setdefault(name, {}).setdefault(version, []).append(adl_task(r.task).name)
+    out = {}
+    for name in sorted(found):
+        by_version = found[name]
+        out[name] = (next(iter(by_version)) if len(by_version) == 1 else ", ".join(
+            f"{v} ({', '.join(tasks)})" for v, tasks in by_version.items()))  # fmt: skip
+    return out
 
 
 def _change(c: PairedComparison | None) -> tuple[float, float, float, int]:
@@ -461,20 +484,25 @@ def _claims_markdown(board: Leaderboard) -> list[str]:
     rows = [(r, c) for r in board.tasks for c in r.claims if c.reading.run_set is not None]
     if not rows:
         return []
+    family = any(c.family for _, c in rows)
     lines = ["", f"## The paper's claims per task ({PAPER_PLANNER} vs {BASELINE_PLANNER})", "",
              f"Each task's claims check (`trajbench report --experiment ID`): the mean over the"
              f" joints of the per-trial % change of {PAPER_PLANNER} against {BASELINE_PLANNER}"
              f" with its 95 % interval, the paper's figure and the verdict, and beside it what"
              f" the learning adds: {PAPER_PLANNER} against the reference spline it corrected"
              f" (same trials, paired). Reading R1 is the planned trajectory, R2 the executed"
-             f" motion, R3 the executed tracking error.", "",
+             f" motion, R3 the executed tracking error." + (" Across the plant family: each"
+             " executed verdict on mujoco replayed on every plant of the stored family"
+             " (docs/validation.md)." if family else ""), "",
              "| task | reading | SD of | trials | change | paper | verdict | learning adds"
-             " (vs reference) |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             " (vs reference) |" + (" across the plant family |" if family else ""),
+             "|---|---|---|---|---|---|---|---|" + ("---|" if family else "")]  # fmt: skip
     for r, c in rows:
         n = _change(c.change)[3]
-        lines.append(f"| {r.task} | {c.reading.label} | {c.claim.quantity} | {n} | "
-                     f"{_pct(c.change)} | {paper_pct(c.claim.change_pct)} | {c.verdict} | "
-                     f"{_pct(c.learning)} ({c.learning_reference}) |")  # fmt: skip
+        line = (f"| {r.task} | {c.reading.label} | {c.claim.quantity} | {n} | "
+                f"{_pct(c.change)} | {paper_pct(c.claim.change_pct)} | {c.verdict} | "
+                f"{_pct(c.learning)} ({c.learning_reference}) |")  # fmt: skip
+        lines.append(line + (f" {c.family_agreement or '–'} |" if family else ""))
     return lines
 
 

@@ -124,6 +124,7 @@ def test_the_leaderboard_checks_the_claims_and_the_learning_per_task(
     row = next(line for line in md.splitlines() if "| R1 (plan) | jerk SD |" in line)
     assert row.startswith("| ue-adl/drinking/v1 |") and "(quintic-c4)" in row
     assert jerk.verdict in row
+    assert "## Versions" in md and "| casadi |" in md, "the software the suite ran with"
     frame = pd.read_csv(out / "leaderboard.csv")
     learned = frame[frame["figure"] == "learning_change_pct:R1:plan:std_jerk"]
     assert len(learned) == 1 and learned["n"].item() == 5
@@ -134,16 +135,22 @@ def test_a_suite_replayed_on_a_plant_family_says_where_tracking_holds(
 ) -> None:
     out = tmp_path / "f"
     args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL003",
-            "--side", "R", "--planners", "quintic,spline", "--tasks", "drinking", "--validate",
-            "mujoco", "--plants", "2", "--out", str(out), "--no-progress"]  # fmt: skip
+            "--side", "R", "--planners", "quintic,quintic-c4,ppo", "--tasks", "drinking",
+            "--validate", "mujoco", "--plants", "2", "--out", str(out),
+            "--no-progress"]  # fmt: skip
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, result.output
     with ResultsStore(out / "results.sqlite") as store:
         (eid,) = store.experiments()["id"].astype(int)
     board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
     family = board.tasks[0].family
-    assert set(family) == {"spline"}, "quintic is the reference of the comparison"
-    counts = re.findall(r"(lower|higher|no clear difference) on (\d)", family["spline"])
-    assert family["spline"].endswith(" of 2 plants") and sum(int(n) for _, n in counts) == 2
+    assert set(family) == {"quintic-c4", "ppo"}, "quintic is the reference of the comparison"
+    counts = re.findall(r"(lower|higher|no clear difference) on (\d)", family["ppo"])
+    assert family["ppo"].endswith(" of 2 plants") and sum(int(n) for _, n in counts) == 2
     md = (out / "leaderboard.md").read_text(encoding="utf-8")
     assert "executed tracking vs quintic across the plant family" in md
+    executed = [c for c in board.tasks[0].claims if c.reading.reading.executed]
+    assert executed and all(len(c.family) == 2 for c in executed), "every executed verdict"
+    row = next(line for line in md.splitlines() if "| R2 (mujoco) | jerk SD |" in line)
+    assert row.rstrip(" |").split(" | ")[-1].endswith(("of 2 plants", "(as on the preset)"))
+    assert "of 2 plants" in row.split(" | ")[-1]

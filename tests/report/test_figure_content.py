@@ -150,6 +150,25 @@ def test_small_multiples_one_panel_per_planner_with_the_baseline_faint() -> None
     assert sum(isinstance(c, PolyCollection) for c in main.collections) >= 5, "bands drawn"
 
 
+def test_many_small_multiples_label_the_first_panel_and_shrink_the_headings() -> None:
+    """Eleven panels in a row: the 1 of one panel and the 0 of the next would read as "10"."""
+    s = np.linspace(0, 1, 40)[:, None] * np.ones((1, 4))
+    names = [f"planner-{k}" for k in range(11)]
+    bands = {name: band([k * s, (k + 0.5) * s]) for k, name in enumerate(names, 1)}
+    few = {n: bands[n] for n in names[:3]}
+    for chosen, first_only in ((bands, True), (few, False)):
+        fig = band_multiples(Multiples(chosen, "angle [deg]"))  # type: ignore[arg-type]
+        fig.canvas.draw()
+        bottom = fig.axes[-1]
+        labels = [t.get_text() for t in bottom.get_xticklabels()]
+        assert labels[:2] == ["0", "1"]
+        assert (set(labels[2:]) == {""}) == first_only, labels
+        headings = [t for t in fig.axes[0].texts if t.get_text().startswith("planner-")]
+        assert len(headings) == len(chosen)
+        size = headings[0].get_fontsize()
+        assert (size < 8.5) == first_only, size
+
+
 @pytest.fixture(scope="module")
 def fake_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return build_fake_db(tmp_path_factory.mktemp("results"))
@@ -165,7 +184,8 @@ def test_report_sd_figure_is_linear_and_marks_the_paired_tests(content: ReportCo
     sd = next(f for f in content.figures if f.id == "fig-sd")
     assert isinstance(sd, FigureImage) and sd.figure is not None
     assert all(ax.get_yscale() == "linear" for ax in sd.figure.axes)
-    assert "Holm-corrected p < 0.05" in sd.caption
+    assert "Holm-corrected over every comparison" in sd.caption and "p < 0.05" in sd.caption
+    assert "subject-clustered bootstrap" in sd.caption
     n_trials = len(content.run_set.trials)
     dots = [ln for ax in sd.figure.axes for ln in ax.lines if (ln.get_gid() or "").startswith(
         "points-")]  # fmt: skip

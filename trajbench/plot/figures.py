@@ -394,9 +394,11 @@ def _draw_segments(
     *,
     heading: bool,
     bottom: bool,
+    total: int,
 ) -> None:
     """One joint's panels of some planners, side by side on one axis (shared y scale): each
-    panel the planner's band, the baseline faint, the recorded motion and keypoints."""
+    panel the planner's band, the baseline faint, the recorded motion and keypoints; ``total``
+    is the number of panels in the figure's row (headings and tick labels shrink with it)."""
     base = m.bands.get(m.baseline) if m.baseline is not None else None
     for k, label in enumerate(labels):
         x0 = _segment_x(k)
@@ -421,17 +423,22 @@ def _draw_segments(
                 ax.axvline(edge, color="#9a9a9a", lw=0.8, zorder=4.5)
         if heading:
             b = m.bands[label]
-            text = f"{label}\nn={b.n}" + (f", T̄={b.duration:.1f} s" if np.isfinite(b.duration)
+            text = f"{label}\nn={b.n}" + (f", {b.duration:.1f} s" if np.isfinite(b.duration)
                                           else "")  # fmt: skip
+            size = FONT_SMALL * min(1.0, (HEADINGS_AT_FULL_SIZE / max(total, 1)) ** 0.5)
             ax.text(x0 + 0.5, 1.02, text, transform=ax.get_xaxis_transform(), ha="center",
-                    va="bottom", fontsize=FONT_SMALL, color=st.color,
+                    va="bottom", fontsize=size, color=st.color,
                     fontweight="bold")  # fmt: skip
     ax.set_xlim(-0.02, _segment_x(len(labels) - 1) + 1.02)
     ax.yaxis.set_major_locator(MaxNLocator(MAX_TICKS))
     if bottom:
         ticks = [x for k in range(len(labels)) for x in (_segment_x(k), _segment_x(k) + 1)]
         ax.xaxis.set_major_locator(FixedLocator(ticks))
-        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _p: _unit_tick(v)))
+        # every panel's 0 and 1 ticked; labelled on the first panel only when panels are narrow
+        # (the 1 of one and the 0 of the next would read as "10")
+        first_only = total > HEADINGS_AT_FULL_SIZE
+        ax.xaxis.set_major_formatter(FuncFormatter(
+            lambda v, _p: "" if first_only and v > 1.0 + 1e-9 else _unit_tick(v)))  # fmt: skip
     else:
         ax.xaxis.set_major_locator(NullLocator())
     ax.xaxis.set_minor_locator(NullLocator())
@@ -440,6 +447,11 @@ def _draw_segments(
 
 FONT_SMALL = 8.5
 """Font size of a small-multiples panel's heading [pt]."""
+
+HEADINGS_AT_FULL_SIZE = 7
+"""Panels in a row up to which the headings keep :data:`FONT_SMALL` and every panel's time axis
+is labelled; beyond it the headings shrink as the square root of the ratio and only the first
+panel's time axis is labelled."""
 
 
 def _unit_tick(v: float) -> str:
@@ -488,12 +500,12 @@ def band_multiples(m: Multiples, title: str = "") -> Figure:
             for c, group in enumerate(groups):
                 ax = grid[j][c]
                 _draw_segments(ax, m, group, j, styles, heading=j == 0,
-                               bottom=j == N_JOINTS - 1)  # fmt: skip
+                               bottom=j == N_JOINTS - 1, total=len(m.bands))  # fmt: skip
                 if c == 0:
                     ax.set_ylabel(f"J{j + 1} {JOINT_NAMES[j]}\n{m.ylabel}", fontsize=FONT_SMALL)
             if j == N_JOINTS - 1:
                 for c, _group in enumerate(groups):
-                    grid[j][c].set_xlabel(TIME_LABEL + (" (own scale)" if c else ""))
+                    grid[j][c].set_xlabel("t / T, own scale" if c else TIME_LABEL)
         _legend(fig, handles, 4, title)
     return fig
 

@@ -325,7 +325,7 @@ def motion_figures(
         caption = (
             f"Small multiples: per joint (row) and planner (panel), the mean (line) ± SD (band)"
             f" over the {len(trials)} trials of the run set of the planner's plan on normalised"
-            f" time t / T (heading: n trials, mean duration T̄){faint}{recorded}{keypoints}."
+            f" time t / T (heading: n trials, mean duration){faint}{recorded}{keypoints}."
             f" The panels of a row share its y scale.{own_row}"
         )
         fig = band_multiples(Multiples(bands, ylabel, scale, base, reference, RECORDED_LABEL, kp,
@@ -369,9 +369,10 @@ def _safe(text: str) -> str:
 
 
 SIGNIFICANCE_NOTE = (
-    "* / ** / ***: the paired two-sided Wilcoxon signed-rank test against {baseline} on the run"
-    " set's trials, Holm-corrected p < 0.05 / 0.01 / 0.001 (the paired statistics tables); no"
-    " mark: not significant at 0.05."
+    "* / ** / ***: the paired test against {baseline} on the run set's trials (the"
+    " subject-clustered bootstrap that gives the interval: subjects resampled, then trials within"
+    " them), Holm-corrected over every comparison of the paired statistics tables, p < 0.05 /"
+    " 0.01 / 0.001; no mark: not significant at 0.05."
 )
 """The definition of the significance marks, in every caption that shows them."""
 
@@ -431,17 +432,17 @@ def change_figure(comparisons: Comparisons) -> ReportFigure:
             items = [*c.joints, *([c.mean] if c.mean else [])]
             by_label[label] = [
                 ("mean" if s.joint == MEAN_OF_JOINTS else f"J{s.joint}", s.mean, *s.ci,
-                 significance_mark(s.p_value if s.joint == MEAN_OF_JOINTS else s.p_holm))
+                 significance_mark(s.p_holm))
                 for s in items
             ]  # fmt: skip
         panels[CATALOGUE[metric].label] = by_label
     fig = paired_changes(panels, comparisons.baseline)
     caption = (
         f"Per planner and joint, the mean over the trials of the run set of the per-trial % change"
-        f" against {comparisons.baseline} (marker) and its 95 % bootstrap interval (line); last"
-        " of each planner: the mean over the joints (its mark from the one-sample test of the"
-        " per-trial means, uncorrected). Log-ratio axis: −50 % and +100 % lie equally far from"
-        " 0. " + SIGNIFICANCE_NOTE.format(baseline=comparisons.baseline)
+        f" against {comparisons.baseline} (marker) and its 95 % subject-clustered bootstrap"
+        " interval (line, not corrected for multiplicity); last of each planner: the mean over"
+        " the joints. Log-ratio axis: −50 % and +100 % lie equally far from 0. "
+        + SIGNIFICANCE_NOTE.format(baseline=comparisons.baseline)
     )
     return drawn("fig-change", title, caption, fig)
 
