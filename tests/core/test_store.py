@@ -168,6 +168,7 @@ def test_progress_series_round_trip_and_version_4_migration(tmp_path: Path) -> N
     conn = sqlite3.connect(path)
     with conn:
         conn.execute("DROP TABLE progress")
+        conn.execute("ALTER TABLE run DROP COLUMN planned_from")
         conn.execute("UPDATE meta SET value = '4' WHERE key = 'schema_version'")
     conn.close()
     with ResultsStore(path, readonly=True) as store:
