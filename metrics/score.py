@@ -9,15 +9,18 @@ whole-trajectory value.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike
 
 from trajbench.errors import InputError
 from trajbench.metrics import kinematics, smoothness, tracking
 from trajbench.metrics.catalogue import CATALOGUE, JOINT_LABELS, MetricRow
 from trajbench.types import N_JOINTS, FloatArray, JointSeries, Keypoints, Limits, Trajectory
+
+if TYPE_CHECKING:  # pandas is imported where a table is made
+    import pandas as pd
 
 MOTIONLESS_SPEED = 1e-9
 """Peak speed [rad/s] at or below which a joint counts as not moving: its SPARC and LDLJ are NaN."""
@@ -129,6 +132,8 @@ def metrics_table(rows: Iterable[MetricRow]) -> pd.DataFrame:
         A DataFrame indexed by joint label, columns in the order of the catalogue (only the
         metrics present), NaN where a joint has no value for a metric.
     """
+    import pandas as pd
+
     frame = pd.DataFrame(
         [(r.joint, r.name, r.value) for r in rows], columns=["joint", "name", "value"]
     )

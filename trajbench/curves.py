@@ -15,11 +15,15 @@ These sit below ``trajbench.planners`` and ``trajbench.metrics`` so that neither
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import BSpline, CubicSpline, make_interp_spline
 
 from trajbench.types import MIN_SAMPLES, Keypoints, Trajectory
+
+if TYPE_CHECKING:  # SciPy's interpolation is imported where it is used
+    from scipy.interpolate import BSpline, CubicSpline
 
 
 def uniform_grid(duration: float, dt: float) -> NDArray[np.float64]:
@@ -42,6 +46,8 @@ def reference_spline(keypoints: Keypoints) -> CubicSpline:
     C² at the human's timing, zero velocity at both ends (eq. 14's rest start and stop; a cubic
     cannot also set both end accelerations, see ``docs/planners.md``).
     """
+    from scipy.interpolate import CubicSpline
+
     return CubicSpline(keypoints.t, keypoints.q, axis=0, bc_type="clamped")
 
 
@@ -60,6 +66,8 @@ def rest_quintic_spline(times: NDArray, q: NDArray) -> BSpline:
     """
     q = np.asarray(q, dtype=float)
     rest = [(1, np.zeros(q.shape[1])), (2, np.zeros(q.shape[1]))]
+    from scipy.interpolate import make_interp_spline
+
     return make_interp_spline(times, q, k=5, bc_type=(rest, rest), axis=0)
 
 

@@ -150,6 +150,19 @@ class ReportData:
         return m[(m["source"] == source) & (m["status"] == OK_STATUS)]
 
 
+def _read_settings(planner_id: str, params: dict[str, Any]) -> PlannerSettings | None:
+    """A run's typed settings, as far as a report reads them (a PPO's reward ablation): None
+    for a built-in planner whose settings class is its planner's (a report never reads them,
+    and reading them would import the planner's solver: CasADi, TOPP-RA, Ruckig)."""
+    try:
+        spec = registry.spec(planner_id)
+    except InputError:
+        return None
+    if spec.settings is None and spec.distribution is None:
+        return None
+    return stored_settings(planner_id, params)
+
+
 def load_report_data(store: ResultsStore, experiment_id: int | None = None) -> ReportData:
     """Read one complete experiment.
 
@@ -165,8 +178,8 @@ def load_report_data(store: ResultsStore, experiment_id: int | None = None) -> R
     runs = store.runs(eid)
     runs["params"] = pd.Series([_decode(p) for p in runs["params_json"]], index=runs.index)
     runs["info"] = pd.Series([_decode(i) for i in runs["info_json"]], index=runs.index)
-    settings = [stored_settings(i, p) for i, p in zip(runs["planner_id"], runs["params"],
-                                                      strict=True)]  # fmt: skip
+    settings = [_read_settings(i, p) for i, p in zip(runs["planner_id"], runs["params"],
+                                                     strict=True)]  # fmt: skip
     runs["settings"] = pd.Series(settings, index=runs.index, dtype=object)
     ablations = [ablation_of(s) for s in settings]
     runs["label"] = [run_label(i, s) for i, s in zip(runs["planner_id"], settings, strict=True)]

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajbench.derivatives import finite_differences
-from trajbench.report.data import load_report_data
+from trajbench.report.data import ReportData, load_report_data
 from trajbench.store import ResultsStore, results_db
 from trajbench.types import JOINT_NAMES
 
@@ -108,12 +108,15 @@ def motion_series(dt: float, q: NDArray[np.float64], plan: Thinning) -> dict[str
             "series": {k: _encode(v) for k, v in series.items()}}  # fmt: skip
 
 
-def explorer_data(store: ResultsStore, experiment_id: int | None = None) -> dict[str, Any]:
+def explorer_data(
+    store: ResultsStore, experiment_id: int | None = None, data: ReportData | None = None
+) -> dict[str, Any]:
     """Everything the page shows of one complete experiment, as JSON-ready values.
 
     Args:
         store: the open results database.
         experiment_id: the experiment (default: the newest complete one).
+        data: the experiment as already read for the report (else it is read here).
 
     Raises:
         InputError: no such experiment, or it is not complete.
@@ -121,7 +124,8 @@ def explorer_data(store: ResultsStore, experiment_id: int | None = None) -> dict
     from trajbench.plot.style import RECORDED_STYLE, planner_style
     from trajbench.robot import load_profile
 
-    data = load_report_data(store, experiment_id)
+    if data is None:
+        data = load_report_data(store, experiment_id)
     eid = data.experiment_id
     runs = data.runs
     stored = {int(r): store.trajectory(int(r)) for r in runs["id"]}
@@ -188,7 +192,10 @@ def render_explorer(data: dict[str, Any]) -> str:
 
 
 def write_explorer(
-    db_path: str | Path, out_dir: str | Path | None = None, experiment_id: int | None = None
+    db_path: str | Path,
+    out_dir: str | Path | None = None,
+    experiment_id: int | None = None,
+    data: ReportData | None = None,
 ) -> Path:
     """Write ``explorer.html`` for one experiment.
 
@@ -196,6 +203,7 @@ def write_explorer(
         db_path: a results folder or its ``results.sqlite``.
         out_dir: the folder to write into (default: the database's folder; created if needed).
         experiment_id: the experiment (default: the newest complete one).
+        data: the experiment as already read (by the report: it is not read again).
 
     Returns:
         The path of ``explorer.html``.
@@ -205,7 +213,7 @@ def write_explorer(
     """
     db = results_db(db_path)
     with ResultsStore(db, readonly=True) as store:
-        page = render_explorer(explorer_data(store, experiment_id))
+        page = render_explorer(explorer_data(store, experiment_id, data))
     out = Path(out_dir) if out_dir is not None else db.parent
     out.mkdir(parents=True, exist_ok=True)
     path = out / EXPLORER_NAME

@@ -68,5 +68,5 @@ def write_report(
     html_path.write_text(render_html(content, chosen), encoding="utf-8")
     (out / MARKDOWN_NAME).write_text(render_markdown(content), encoding="utf-8")
     write_tables(content, out)
-    write_explorer(db, out, experiment_id)  # explorer.html, the interactive page
+    write_explorer(db, out, experiment_id, content.data)  # explorer.html, the interactive page
     return html_path
