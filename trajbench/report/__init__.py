@@ -22,9 +22,12 @@ def write_report(
 ) -> Path:
     """Write ``report.html``, ``report.md`` and the figure files (SVG unless ``formats`` asks
     for others, e.g. ``"svg,pdf,png"``); see :func:`trajbench.report.writer.write_report`."""
-    from trajbench.report.writer import write_report as _write  # matplotlib loads on first use
+    from trajbench.collector import paused_collector
 
-    return _write(db_path, out_dir, experiment_id, units=units, formats=formats)
+    with paused_collector():  # over the imports too
+        from trajbench.report.writer import write_report as _write  # matplotlib loads now
+
+        return _write(db_path, out_dir, experiment_id, units=units, formats=formats)
 
 
 __all__ = ["write_report"]

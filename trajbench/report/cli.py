@@ -53,15 +53,18 @@ def report_command(
 
     RESULTS is a results folder or its results.sqlite.
     """
+    from trajbench.collector import paused_collector
     from trajbench.metrics.catalogue import check_units
     from trajbench.report.formats import parse_formats
 
     check_units(units)
     chosen = parse_formats(formats)
-    from trajbench.report.writer import MARKDOWN_NAME, write_report
-    from trajbench.store import results_db
+    with paused_collector():  # over the imports too
+        from trajbench.report.writer import MARKDOWN_NAME, write_report
+        from trajbench.store import results_db
 
-    path = write_report(results_db(results), out_dir, experiment, units=units, formats=chosen)
+        path = write_report(results_db(results), out_dir, experiment, units=units,
+                            formats=chosen)  # fmt: skip
     click.echo(f"report: {path}")
     click.echo(f"summary: {path.parent / MARKDOWN_NAME}")
 

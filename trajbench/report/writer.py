@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from trajbench.collector import paused_collector
 from trajbench.report.content import build_content
 from trajbench.report.explorer import write_explorer
 from trajbench.report.figures import FigureImage
@@ -49,9 +50,23 @@ def write_report(
     Raises:
         InputError: the database is missing, holds no complete experiment with that id, the
             units are not ``deg`` or ``rad``, or a format is unknown (nothing is written).
+
+    Python's cyclic garbage collector is paused while the report is written
+    (:func:`~trajbench.collector.paused_collector`).
     """
     chosen = parse_formats(formats)
-    db = Path(db_path)
+    with paused_collector():
+        return _write_report(Path(db_path), out_dir, experiment_id, units, chosen)
+
+
+def _write_report(
+    db: Path,
+    out_dir: str | Path | None,
+    experiment_id: int | None,
+    units: str,
+    chosen: tuple[str, ...],
+) -> Path:
+    """:func:`write_report`'s work, its formats checked (the arguments as there)."""
     out = Path(out_dir) if out_dir is not None else db.parent
     with ResultsStore(db, readonly=True) as store:
         content = build_content(store, experiment_id, results_dir=db.parent, units=units)
