@@ -1,5 +1,6 @@
-"""Python's cyclic garbage collector paused over a batch of work that makes many objects and
-frees few: a report (its imports, its tables, its matplotlib figures).
+"""Python's cyclic garbage collector paused over work that makes many objects and frees few
+cycles: a report (its imports, its tables, its matplotlib figures), or the robot link's
+streaming (where a full collection stalled the sender beyond the robot's watchdog).
 
 Each full collection walks every live object, and a report keeps many alive (the modules of
 pandas, SciPy and matplotlib; every figure's artists until its files are written), so the

@@ -19,13 +19,11 @@ replay's own code; the link statistics are added.
 from __future__ import annotations
 
 import contextlib
-import gc
 import math
 import secrets
 import select
 import socket
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,6 +31,7 @@ from numpy.polynomial import polynomial as poly
 from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
+from trajbench.collector import paused_collector
 from trajbench.curves import quintic_coefficients
 from trajbench.errors import InputError, TrajbenchError
 from trajbench.types import N_JOINTS, Trajectory
@@ -560,21 +559,6 @@ def _stream(start: NDArray, q: NDArray, qd: NDArray, period: float) -> _Stream:
     return _Stream(np.concatenate(parts_q), np.concatenate(parts_qd), len(aq) + len(dwell))
 
 
-@contextlib.contextmanager
-def _collector_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector off while streaming: a full collection walks every
-    state received so far (tens of thousands at 1 kHz) and stalled the sender by up to 140 ms,
-    beyond the robot's watchdog. Streaming makes no reference cycles; memory is reclaimed by
-    reference counting as usual, and the collector is back on afterwards."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
-
-
 def _wait_until(link: LinkClient, deadline_ns: int, received: list) -> None:
     """Sleep in select (reading states) until SPIN_S before the deadline, then spin (polling)."""
     spin_ns = round(SPIN_S * 1e9)
@@ -627,7 +611,10 @@ def stream_plan(
         ack = link.open(rate)
         stream = _stream(np.array(ack.q), q, qd, trajectory.dt / per_sample)
         received: list[tuple[int, State]] = []
-        with _collector_paused():
+        # The collector off while streaming: a full collection walks every state received so
+        # far (tens of thousands at 1 kHz) and stalled the sender by up to 140 ms, beyond the
+        # robot's watchdog. Streaming makes no reference cycles.
+        with paused_collector():
             sends, deadlines = _send_all(link, stream, p_ns, received)
         _stop(link, received)
         invalid = link.invalid
