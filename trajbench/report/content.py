@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import datetime as dt_
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,8 +20,15 @@ from trajbench.report.claims import (
     reproduction_summary,
     rules_table,
 )
-from trajbench.report.data import PAPER_PLANNER, ReportData, load_report_data
-from trajbench.report.figures import ReportFigure, build_figures, reward_curves_by_label
+from trajbench.report.data import BASELINE_PLANNER, PAPER_PLANNER, ReportData, load_report_data
+from trajbench.report.figures import (
+    Motions,
+    ReportFigure,
+    build_figures,
+    load_motions,
+    reward_curves_by_label,
+)
+from trajbench.report.formats import DEFAULT_FORMATS
 from trajbench.report.runset import RunSet, build_run_set
 from trajbench.report.tables import (
     DEFAULT_UNITS,
@@ -40,6 +48,7 @@ from trajbench.report.tables import (
     sd_tables,
     table4_table,
 )
+from trajbench.report.workers import FigureWork, figure_workers, motion_jobs
 from trajbench.store import ResultsStore
 
 
@@ -128,6 +137,7 @@ def build_content(
     experiment_id: int | None = None,
     results_dir: Path | None = None,
     units: str = DEFAULT_UNITS,
+    formats: Sequence[str] = DEFAULT_FORMATS,
 ) -> ReportContent:
     """Read an experiment and build every table and figure of its report.
 
@@ -136,14 +146,33 @@ def build_content(
         experiment_id: the experiment (default: the newest complete one).
         results_dir: where to look for MuJoCo renders (default: the database's folder).
         units: ``deg`` or ``rad`` for every angle-based value.
+        formats: the figure files the report writes (the pooled motion figures and subject
+            sheets are drawn and rendered to them in worker processes,
+            :mod:`trajbench.report.workers`, while the rest is built).
 
     Raises:
         InputError: no complete experiment with that id, or bad units.
     """
     check_units(units)
     data = load_report_data(store, experiment_id)
-    generated = dt_.datetime.now(dt_.UTC).isoformat(timespec="seconds")
     run_set = build_run_set(data)
+    motions = load_motions(store, data, run_set)
+    jobs = motion_jobs(motions, run_set, units, BASELINE_PLANNER)
+    with FigureWork(jobs, formats, figure_workers()) as work:  # drawn meanwhile
+        return _content(store, data, run_set, motions, work, results_dir, units)
+
+
+def _content(
+    store: ResultsStore,
+    data: ReportData,
+    run_set: RunSet,
+    motions: Motions,
+    work: FigureWork,
+    results_dir: Path | None,
+    units: str,
+) -> ReportContent:
+    """:func:`build_content` once the plans are read and their figures under way."""
+    generated = dt_.datetime.now(dt_.UTC).isoformat(timespec="seconds")
     exec_sets = {source: build_run_set(data, source=source) for source in data.sources}
     comparisons = compare_planners(run_set)
     ppo_runs = data.runs[data.runs["label"] == PAPER_PLANNER]
@@ -178,7 +207,15 @@ def build_content(
         versions=key_value_table("Versions", [(k, str(v)) for k, v in versions], "table-versions"),
         config_json=json.dumps(data.experiment["config"], indent=2, sort_keys=True),
         figures=build_figures(
-            store, data, run_set, exec_sets, comparisons, results_dir or store.path.parent, units
+            store,
+            data,
+            run_set,
+            exec_sets,
+            comparisons,
+            results_dir or store.path.parent,
+            units,
+            motions=motions,
+            motion_part=work.results(),
         ),
         generated_utc=generated,
     )

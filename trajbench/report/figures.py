@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +114,11 @@ class FigureImage:
         figure: the drawn figure (its layout fixed), for its other files; None for an image
             without one.
         group: ``""``, or :data:`SUBJECT_GROUP` for a per-subject figure.
+        rendered: its files but the embedded image, already rendered per format (by a worker
+            process, which keeps the figure itself: :mod:`trajbench.report.workers`); None when
+            they are rendered from :attr:`figure`.
+        redraw: draws the figure again, for a file in a format not :attr:`rendered` (set by
+            the report's process for a worker's figure).
     """
 
     id: str
@@ -123,6 +128,8 @@ class FigureImage:
     image_format: str = EMBEDDED_FORMAT
     figure: Figure | None = field(default=None, compare=False, repr=False)
     group: str = ""
+    rendered: Mapping[str, bytes] | None = field(default=None, compare=False, repr=False)
+    redraw: Callable[[], Figure | None] | None = field(default=None, compare=False, repr=False)
 
     @property
     def mime_type(self) -> str:
@@ -132,13 +139,36 @@ class FigureImage:
     def files(self, formats: Sequence[str] = DEFAULT_FORMATS) -> dict[str, bytes]:
         """Per format asked for (``svg``, ``pdf``, ``png``), the file's bytes: the embedded
         image itself in its own format, any other rendered from the figure (whose layout is
-        fixed, so it is not computed again). Empty for an image without a figure."""
-        if self.figure is None:
+        fixed, so it is not computed again), or as already :attr:`rendered`. Empty for an image
+        without a figure."""
+        if not self.has_files:
             return {}
-        return {
-            fmt: self.image if fmt == self.image_format else render(self.figure, fmt)
-            for fmt in formats
-        }
+        return {fmt: self._file(fmt) for fmt in formats}
+
+    @property
+    def has_files(self) -> bool:
+        """Whether it has files (a drawn figure; not an image without one)."""
+        return self.figure is not None or self.rendered is not None
+
+    def _file(self, fmt: str) -> bytes:
+        if fmt == self.image_format:
+            return self.image
+        figure = self.figure
+        if figure is None:
+            if fmt in (self.rendered or {}) or self.redraw is None:
+                return (self.rendered or {})[fmt]
+            figure = self.redraw()
+            if figure is None:
+                raise ValueError(f"figure {self.id!r} could not be drawn again")
+        return render(figure, fmt)
+
+    def finished(self, formats: Sequence[str]) -> FigureImage:
+        """This image with every file in ``formats`` rendered and without its figure (what a
+        worker process sends back)."""
+        if not self.has_files:
+            return self
+        files = {fmt: self._file(fmt) for fmt in formats if fmt != self.image_format}
+        return replace(self, figure=None, rendered=files)
 
 
 @dataclass(frozen=True)
@@ -295,73 +325,94 @@ def _rows(
     return rows
 
 
-def motion_figures(
-    motions: Motions, run_set: RunSet, units: str, baseline: str | None = None
-) -> list[ReportFigure]:
-    """The pooled figures of angle, velocity, acceleration and jerk (paper Figs. 9-11), as
-    small multiples: per joint a row, per planner a panel, the baseline faint in each."""
+def motion_figure(
+    motions: Motions,
+    run_set: RunSet,
+    units: str,
+    baseline: str | None,
+    spec: tuple[str, str, str, bool],
+) -> ReportFigure:
+    """One pooled figure of :data:`MOTION_FIGURES` (``spec``: id, quantity, title, whether the
+    recorded motion is drawn), as small multiples: per joint a row, per planner a panel, the
+    baseline faint in each."""
+    fig_id, quantity, title, with_recorded = spec
     labels = list(run_set.labels)
     retimed = motions.retimed(labels)
     trials = list(run_set.trials)
-    out: list[ReportFigure] = []
     own_row = (
         f" Plans retimed to another duration ({', '.join(retimed)}) are at the right of each"
         " row with their own scale, so that they do not flatten the others."
         if retimed
         else ""
     )
-    for fig_id, quantity, title, with_recorded in MOTION_FIGURES:
-        bands = {lab: b for lab in labels if (b := motions.band_of(lab, quantity, trials))}
-        if not bands:
-            out.append(AbsentFigure(fig_id, title, "no plan in the run set"))
-            continue
-        ylabel, scale = _units_label(quantity, units)
-        reference = motions.recorded_band(quantity, trials) if with_recorded else None
-        kp = motions.keypoint_band(trials) if quantity == "q" else None
-        recorded = "; the recorded motion's mean dashed black" if with_recorded else ""
-        keypoints = "; black dots: the keypoints (mean)" if quantity == "q" else ""
-        base = baseline if baseline in bands else None
-        faint = f"; {base}'s mean and band drawn faintly in every other panel" if base else ""
-        caption = (
-            f"Small multiples: per joint (row) and planner (panel), the mean (line) ± SD (band)"
-            f" over the {len(trials)} trials of the run set of the planner's plan on normalised"
-            f" time t / T (heading: n trials, mean duration T̄){faint}{recorded}{keypoints}."
-            f" The panels of a row share its y scale.{own_row}"
-        )
-        fig = band_multiples(Multiples(bands, ylabel, scale, base, reference, RECORDED_LABEL, kp,
-                                       separate=retimed))  # fmt: skip
-        out.append(drawn(fig_id, title, caption, fig))
-    return out
+    bands = {lab: b for lab in labels if (b := motions.band_of(lab, quantity, trials))}
+    if not bands:
+        return AbsentFigure(fig_id, title, "no plan in the run set")
+    ylabel, scale = _units_label(quantity, units)
+    reference = motions.recorded_band(quantity, trials) if with_recorded else None
+    kp = motions.keypoint_band(trials) if quantity == "q" else None
+    recorded = "; the recorded motion's mean dashed black" if with_recorded else ""
+    keypoints = "; black dots: the keypoints (mean)" if quantity == "q" else ""
+    base = baseline if baseline in bands else None
+    faint = f"; {base}'s mean and band drawn faintly in every other panel" if base else ""
+    caption = (
+        f"Small multiples: per joint (row) and planner (panel), the mean (line) ± SD (band)"
+        f" over the {len(trials)} trials of the run set of the planner's plan on normalised"
+        f" time t / T (heading: n trials, mean duration T̄){faint}{recorded}{keypoints}."
+        f" The panels of a row share its y scale.{own_row}"
+    )
+    fig = band_multiples(Multiples(bands, ylabel, scale, base, reference, RECORDED_LABEL, kp,
+                                   separate=retimed))  # fmt: skip
+    return drawn(fig_id, title, caption, fig)
+
+
+def motion_figures(
+    motions: Motions, run_set: RunSet, units: str, baseline: str | None = None
+) -> list[ReportFigure]:
+    """The pooled figures of angle, velocity, acceleration and jerk (paper Figs. 9-11), as
+    small multiples: per joint a row, per planner a panel, the baseline faint in each."""
+    return [motion_figure(motions, run_set, units, baseline, spec) for spec in MOTION_FIGURES]
+
+
+def subjects_of(motions: Motions, run_set: RunSet) -> list[str]:
+    """The subjects of the run set's trials, sorted."""
+    return sorted({motions.subjects[t] for t in run_set.trials})
+
+
+def subject_figure(
+    motions: Motions, run_set: RunSet, units: str, subject: str
+) -> ReportFigure | None:
+    """One subject's sheet: angle, velocity, acceleration and jerk bands of its trials (None
+    when no planner has a plan of them)."""
+    labels = list(run_set.labels)
+    retimed = motions.retimed(labels)
+    keep = [lab for lab in labels if lab not in retimed]
+    trials = [t for t in run_set.trials if motions.subjects[t] == subject]
+    rows = []
+    for _fig_id, quantity, _title, with_recorded in MOTION_FIGURES:
+        rows += _rows(motions, keep, (), quantity, trials, units,
+                      with_recorded=with_recorded, title=QUANTITIES[quantity].label,
+                      draw_sd=False)  # fmt: skip
+    if not rows:
+        return None
+    left_out = (
+        f" Retimed plans ({', '.join(retimed)}) are in the pooled figures." if retimed else ""
+    )
+    title = f"Subject {subject}"
+    caption = (
+        f"{len(trials)} trials of {subject} in the run set: the mean over them of angle,"
+        f" velocity, acceleration and jerk per planner and joint, on normalised time (means"
+        f" only: the pooled figures give each planner's band); recorded motion"
+        f" dashed.{left_out}"
+    )
+    fig = band_grid(rows)
+    return drawn(f"fig-subject-{_safe(subject)}", title, caption, fig, SUBJECT_GROUP)
 
 
 def subject_figures(motions: Motions, run_set: RunSet, units: str) -> list[ReportFigure]:
     """Per subject, one sheet: angle, velocity, acceleration and jerk bands of its trials."""
-    labels = list(run_set.labels)
-    retimed = motions.retimed(labels)
-    keep = [lab for lab in labels if lab not in retimed]
-    out: list[ReportFigure] = []
-    for subject in sorted({motions.subjects[t] for t in run_set.trials}):
-        trials = [t for t in run_set.trials if motions.subjects[t] == subject]
-        rows = []
-        for _fig_id, quantity, _title, with_recorded in MOTION_FIGURES:
-            rows += _rows(motions, keep, (), quantity, trials, units,
-                          with_recorded=with_recorded, title=QUANTITIES[quantity].label,
-                          draw_sd=False)  # fmt: skip
-        if not rows:
-            continue
-        left_out = (
-            f" Retimed plans ({', '.join(retimed)}) are in the pooled figures." if retimed else ""
-        )
-        title = f"Subject {subject}"
-        caption = (
-            f"{len(trials)} trials of {subject} in the run set: the mean over them of angle,"
-            f" velocity, acceleration and jerk per planner and joint, on normalised time (means"
-            f" only: the pooled figures give each planner's band); recorded motion"
-            f" dashed.{left_out}"
-        )
-        fig = band_grid(rows)
-        out.append(drawn(f"fig-subject-{_safe(subject)}", title, caption, fig, SUBJECT_GROUP))
-    return out
+    sheets = [subject_figure(motions, run_set, units, s) for s in subjects_of(motions, run_set)]
+    return [sheet for sheet in sheets if sheet is not None]
 
 
 def _safe(text: str) -> str:
@@ -637,11 +688,30 @@ def build_figures(
     comparisons: Comparisons,
     results_dir: Path,
     units: str,
+    *,
+    motions: Motions | None = None,
+    motion_part: Sequence[ReportFigure] | None = None,
 ) -> list[ReportFigure]:
-    """Every figure of the report, in report order (absent ones with the reason)."""
+    """Every figure of the report, in report order (absent ones with the reason).
+
+    Args:
+        store: the open results database.
+        data: the experiment read from it.
+        run_set: the run set of the plans.
+        exec_sets: per execution source, its run set.
+        comparisons: the paired comparisons against the baseline.
+        results_dir: where MuJoCo renders are looked for.
+        units: ``deg`` or ``rad``.
+        motions: the plans as read by :func:`load_motions` (read here if None).
+        motion_part: the pooled motion figures and subject sheets, already drawn (by
+            :class:`~trajbench.report.workers.FigureWork`); drawn here if None.
+    """
     out: list[ReportFigure] = [sd_figure(run_set, units, comparisons), change_figure(comparisons)]
-    motions = load_motions(store, data, run_set)
-    if run_set.trials:
+    if motions is None:
+        motions = load_motions(store, data, run_set)
+    if motion_part is not None and run_set.trials:
+        out += motion_part
+    elif run_set.trials:
         out += motion_figures(motions, run_set, units, comparisons.baseline)
         out += subject_figures(motions, run_set, units)
     else:

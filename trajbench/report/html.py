@@ -11,6 +11,7 @@ from html import escape
 
 from trajbench.experiment import ExperimentConfig
 from trajbench.report.content import ReportContent
+from trajbench.report.explorer import EXPLORER_NAME
 from trajbench.report.figures import SUBJECT_GROUP, AbsentFigure, FigureImage, ReportFigure
 from trajbench.report.formats import DEFAULT_FORMATS
 from trajbench.report.paper import PAPER_CITATION
@@ -79,7 +80,7 @@ def table_html(table: Table, *, kv: bool = False, fold: bool = False) -> str:
 def figure_files(fig: FigureImage, formats: Sequence[str] = DEFAULT_FORMATS) -> list[str]:
     """The relative paths of a figure's files in the formats asked for
     (``figures/fig-angles.svg``, ...)."""
-    return [f"{FIGURE_FOLDER}/{fig.id}.{fmt}" for fmt in formats] if fig.figure else []
+    return [f"{FIGURE_FOLDER}/{fig.id}.{fmt}" for fmt in formats] if fig.has_files else []
 
 
 def figure_html(fig: ReportFigure, formats: Sequence[str] = DEFAULT_FORMATS) -> str:
@@ -145,6 +146,8 @@ def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS
         f"<p>Dataset <b>{escape(config.dataset)}</b>, {len(data.trials)} trials,"
         f" {len(data.runs)} runs; planners: {escape(planners)}. Units: {escape(content.units)}."
         f" Compared against: {escape(PAPER_CITATION)}.</p>",
+        f'<p id="explorer-link">Every trial, planner and joint interactively (derivatives, a stick'
+        f' arm): <a href="{EXPLORER_NAME}">{EXPLORER_NAME}</a>, written beside this report.</p>',
         f'<p id="run-set">{escape(content.run_set.describe())}</p>',
         '<section id="claims"><h2>Claims check</h2>',
         f'<p id="claims-summary">{escape(content.claims_summary)}</p>',

@@ -69,7 +69,8 @@ def _write_report(
     """:func:`write_report`'s work, its formats checked (the arguments as there)."""
     out = Path(out_dir) if out_dir is not None else db.parent
     with ResultsStore(db, readonly=True) as store:
-        content = build_content(store, experiment_id, results_dir=db.parent, units=units)
+        content = build_content(store, experiment_id, results_dir=db.parent, units=units,
+                                formats=chosen)  # fmt: skip
     folder = out / FIGURE_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     for fig in content.figures:
