@@ -55,3 +55,9 @@ def test_a_report_imports_no_planner_module_beyond_ppo_settings(tmp_path: Path) 
                 "trajbench.planners.spline", "trajbench.minjerk", "casadi", "torch")  # fmt: skip
     assert imported(code, planners) == set()
     assert (tmp_path / "out" / "report.html").is_file()
+
+
+def test_the_report_modules_import_no_scipy() -> None:
+    """SciPy's statistics load when the report first tests a pair, once the figure workers have
+    been forked (which so never import them)."""
+    assert imported("import trajbench.report.writer", ("scipy",)) == set()

@@ -27,7 +27,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats as sps
 
 from trajbench.errors import InputError
 
@@ -110,6 +109,8 @@ def bootstrap_interval(
         return float("nan"), float("nan")
     if np.all(x == x[0]):
         return float(x[0]), float(x[0])
+    from scipy import stats as sps  # on first use: once the figure workers have started
+
     result = sps.bootstrap(
         (x,),
         np.mean,
@@ -153,6 +154,8 @@ def wilcoxon_signed_rank(x: ArrayLike, y: ArrayLike | None = None) -> WilcoxonRe
     nonzero = int(np.count_nonzero(d))
     if nonzero < 1:
         return WilcoxonResult(float("nan"), float("nan"), nonzero)
+    from scipy import stats as sps
+
     res = sps.wilcoxon(d)
     return WilcoxonResult(float(res.statistic), float(res.pvalue), nonzero)
 
