@@ -8,7 +8,12 @@ as a user runs it (imports included):
   embedded PNG and wrote SVG and PDF files, with mathtext tick labels), run from a copy of that
   commit's tree made with ``git archive`` (skipped with ``--before none``);
 - ``all formats``: this code with ``--formats svg,pdf,png``, every figure file asked for;
-- ``default``: this code's default, the SVG alone (embedded and written).
+- ``serial``: this code's default with its figures drawn in the report's own process
+  (``TRAJBENCH_REPORT_WORKERS=0``);
+- ``default``: this code's default, the SVG alone (embedded and written), its pooled motion
+  figures and subject sheets drawn by two forked worker processes.
+
+Then the start-up of the CLI, ``trajbench --help`` (its imports), of the code as it was and now.
 
 Prints per variant the wall time and the CPU time of the process (user + system; the machine
 may be shared, and CPU time shows what load did to the wall time), median and minimum over the
@@ -40,6 +45,9 @@ BEFORE_REV = "fa009c899d5df585cd60eed8696784f6e0088b70"
 """The last commit of the report with PNG + SVG + PDF figures and mathtext tick labels."""
 
 PLANNERS = "quintic,spline,casadi-minjerk"
+
+WORKERS_ENV = "TRAJBENCH_REPORT_WORKERS"
+"""The report's figure workers (0: none), as ``trajbench.report.workers`` reads it."""
 
 TARGET = 0.2
 """The default's time, at most this fraction of the report as it was."""
@@ -122,11 +130,15 @@ def as_schema_2(results: Path, copy: Path) -> Path:
     return copy
 
 
-def timed_run(command: list[str], cwd: Path) -> tuple[float, float]:
-    """(wall [s], CPU of the child, user + system [s]) of one command, which must succeed."""
+def timed_run(
+    command: list[str], cwd: Path, env: dict[str, str] | None = None
+) -> tuple[float, float]:
+    """(wall [s], CPU of the child and its workers, user + system [s]) of one command, which
+    must succeed; ``env`` is added to the environment."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
+    done = subprocess.run(command, cwd=cwd, capture_output=True, text=True,
+                          env={**os.environ, **(env or {})})  # fmt: skip
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
@@ -168,20 +180,35 @@ def main() -> None:
                                     [*_cli(old), "report", str(old_demo)]))  # fmt: skip
         every = [*_cli(), "report", str(demo), "--formats", "svg,pdf,png"]
         variants.append(Variant("all formats (--formats svg,pdf,png)", every))
+        variants.append(Variant("serial (default, TRAJBENCH_REPORT_WORKERS=0)",
+                                [*_cli(), "report", str(demo)], {WORKERS_ENV: "0"}))  # fmt: skip
         variants.append(Variant("default (SVG)", [*_cli(), "report", str(demo)]))
+        helps = [Variant("now", [*_cli(), "--help"])]
+        if args.before != "none":
+            helps.insert(0, Variant(f"before ({args.before[:7]})", [*_cli(old), "--help"]))
+        print(f"load average at the start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
         for repeat in range(args.repeats):
             for i, variant in enumerate(variants):
                 out = work / f"out-{i}-{repeat}"
-                wall, cpu = timed_run([*variant.command, "--out", str(out)], work)
+                wall, cpu = timed_run([*variant.command, "--out", str(out)], work, variant.env)
                 variant.wall.append(wall)
                 variant.cpu.append(cpu)
                 variant.files = describe_files(out)
                 shutil.rmtree(out)
+            for variant in helps:
+                wall, cpu = timed_run(variant.command, work)
+                variant.wall.append(wall)
+                variant.cpu.append(cpu)
         print(f"load average at the end: {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)")
         print(f"\n{'report':<48} {'wall med/min [s]':>17} {'CPU med/min [s]':>16}  files")
         for v in variants:
             print(f"{v.name:<48} {statistics.median(v.wall):>8.1f} /{min(v.wall):>6.1f}"
                   f"  {statistics.median(v.cpu):>8.1f} /{min(v.cpu):>5.1f}  {v.files}")  # fmt: skip
+        columns = f"{'wall med/min [s]':>17} {'CPU med/min [s]':>16}"
+        print(f"\n{'trajbench --help (start-up)':<48} {columns}")
+        for v in helps:
+            print(f"{v.name:<48} {statistics.median(v.wall):>8.2f} /{min(v.wall):>6.2f}"
+                  f"  {statistics.median(v.cpu):>8.2f} /{min(v.cpu):>5.2f}")  # fmt: skip
         default = variants[-1]
         print()
         for other in variants[:-1]:
