@@ -22,7 +22,7 @@ from trajbench.report.cli import report_command
 from trajbench.report.data import load_report_data
 from trajbench.report.explorer import explorer_data
 from trajbench.report.figures import FigureImage, ReportFigure, load_motions
-from trajbench.report.runset import build_run_set
+from trajbench.report.runset import build_run_set, paired_comparison
 from trajbench.report.workers import (
     WORKERS_ENV,
     FigureJob,
@@ -151,3 +151,17 @@ def test_a_bad_worker_count_is_refused_with_its_variable(
     assert done.exit_code == 2 and WORKERS_ENV in done.output and not out.exists()
     monkeypatch.setenv(WORKERS_ENV, "0")
     assert figure_workers() == 0
+
+
+def test_a_paired_comparison_is_made_once_per_run_set(fake_db: Path) -> None:
+    with ResultsStore(fake_db, readonly=True) as store:
+        data = load_report_data(store)
+    run_set = build_run_set(data)
+    first = paired_comparison(run_set, "ppo", "std_jerk")
+    assert paired_comparison(run_set, "ppo", "std_jerk") is first
+    assert paired_comparison(run_set, "ppo", "std_jerk", seed=1) is not first
+    again = paired_comparison(build_run_set(data), "ppo", "std_jerk")  # made anew
+    assert again is not first
+    assert [(s.mean, s.ci, s.p_value, s.p_holm) for s in again.joints] == [
+        (s.mean, s.ci, s.p_value, s.p_holm) for s in first.joints
+    ]

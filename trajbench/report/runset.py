@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -80,6 +81,9 @@ class RunSet:
             joint, trial), set trials and compared labels only (SI units; NaN values left out).
         run_ids: per (label, trial) of the set, the ids of its runs, by seed.
         runs_total: per label, its number of runs (any status).
+        comparisons: the paired comparisons made on the set so far, by their arguments
+            (:func:`paired_comparison` makes each once: the tables, figures and claims check
+            ask for many of the same).
     """
 
     source: str
@@ -91,6 +95,9 @@ class RunSet:
     values: pd.Series
     run_ids: dict[tuple[str, str], tuple[int, ...]] = field(default_factory=dict)
     runs_total: dict[str, int] = field(default_factory=dict)
+    comparisons: dict[tuple[Any, ...], PairedComparison] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     def series(self, label: str, metric: str, joint: str) -> pd.Series:
         """One metric of one planner on the set's trials (indexed by trial; finite values)."""
@@ -269,8 +276,27 @@ def paired_comparison(
         n_resamples: bootstrap resamples.
 
     Returns:
-        The comparison; joints without a common trial have n = 0 and NaN statistics.
+        The comparison; joints without a common trial have n = 0 and NaN statistics. It is
+        made once per run set and arguments (kept in ``run_set.comparisons``).
     """
+    key = (label, metric, baseline, tuple(joints), seed, level, n_resamples)
+    if key not in run_set.comparisons:
+        run_set.comparisons[key] = _paired_comparison(run_set, label, metric, baseline, joints,
+                                                      seed, level, n_resamples)  # fmt: skip
+    return run_set.comparisons[key]
+
+
+def _paired_comparison(
+    run_set: RunSet,
+    label: str,
+    metric: str,
+    baseline: str,
+    joints: Sequence[str],
+    seed: int,
+    level: float,
+    n_resamples: int,
+) -> PairedComparison:
+    """:func:`paired_comparison`, computed."""
     summaries = []
     for joint in joints:
         trials, x, b = run_set.pairs(label, baseline, metric, joint)
