@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -82,6 +83,9 @@ class RunSet:
         run_ids: per (label, trial) of the set, the ids of its runs, by seed.
         runs_total: per label, its number of runs (any status).
         subjects: per trial of the experiment, its subject (the unit of inference).
+        comparisons: the paired comparisons made on the set so far, by their arguments
+            (:func:`paired_comparison` makes each once: the tables, figures and claims check
+            ask for many of the same).
     """
 
     source: str
@@ -103,6 +107,10 @@ class RunSet:
     def n_subjects(self) -> int:
         """The subjects of the set's trials."""
         return len({self.subject_of(t) for t in self.trials})
+
+    comparisons: dict[tuple[Any, ...], PairedComparison] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     def series(self, label: str, metric: str, joint: str) -> pd.Series:
         """One metric of one planner on the set's trials (indexed by trial; finite values)."""
@@ -288,8 +296,27 @@ def paired_comparison(
         n_resamples: bootstrap resamples.
 
     Returns:
-        The comparison; joints without a common trial have n = 0 and NaN statistics.
+        The comparison; joints without a common trial have n = 0 and NaN statistics. It is
+        made once per run set and arguments (kept in ``run_set.comparisons``).
     """
+    key = (label, metric, baseline, tuple(joints), seed, level, n_resamples)
+    if key not in run_set.comparisons:
+        run_set.comparisons[key] = _paired_comparison(run_set, label, metric, baseline, joints,
+                                                      seed, level, n_resamples)  # fmt: skip
+    return run_set.comparisons[key]
+
+
+def _paired_comparison(
+    run_set: RunSet,
+    label: str,
+    metric: str,
+    baseline: str,
+    joints: Sequence[str],
+    seed: int,
+    level: float,
+    n_resamples: int,
+) -> PairedComparison:
+    """:func:`paired_comparison`, computed."""
     summaries = []
     for joint in joints:
         trials, x, b = run_set.pairs(label, baseline, metric, joint)

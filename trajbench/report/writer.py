@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from trajbench.collector import paused_collector
 from trajbench.report.content import build_content
 from trajbench.report.data import BASELINE_PLANNER
 from trajbench.report.explorer import write_explorer
@@ -53,13 +54,28 @@ def write_report(
         InputError: the database is missing, holds no complete experiment with that id, the
             units are not ``deg`` or ``rad``, a format is unknown, or the baseline did not run
             (nothing is written).
+
+    Python's cyclic garbage collector is paused while the report is written
+    (:func:`~trajbench.collector.paused_collector`).
     """
     chosen = parse_formats(formats)
-    db = Path(db_path)
+    with paused_collector():
+        return _write_report(Path(db_path), out_dir, experiment_id, units, chosen, baseline)
+
+
+def _write_report(
+    db: Path,
+    out_dir: str | Path | None,
+    experiment_id: int | None,
+    units: str,
+    chosen: tuple[str, ...],
+    baseline: str,
+) -> Path:
+    """:func:`write_report`'s work, its formats checked (the arguments as there)."""
     out = Path(out_dir) if out_dir is not None else db.parent
     with ResultsStore(db, readonly=True) as store:
         content = build_content(store, experiment_id, results_dir=db.parent, units=units,
-                                baseline=baseline)  # fmt: skip
+                                formats=chosen, baseline=baseline)  # fmt: skip
     folder = out / FIGURE_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     for fig in content.figures:
@@ -73,5 +89,5 @@ def write_report(
     html_path.write_text(render_html(content, chosen), encoding="utf-8")
     (out / MARKDOWN_NAME).write_text(render_markdown(content), encoding="utf-8")
     write_tables(content, out)
-    write_explorer(db, out, experiment_id)  # explorer.html, the interactive page
+    write_explorer(db, out, experiment_id, content.data)  # explorer.html, the interactive page
     return html_path
