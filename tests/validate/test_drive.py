@@ -11,11 +11,9 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from tests.report.fakes import build_fake_db
 from trajbench.errors import InputError
-from trajbench.registry import make
 from trajbench.report.content import build_content
-from trajbench.robot import load_profile
 from trajbench.store import ResultsStore
-from trajbench.types import Keypoints, Trajectory
+from trajbench.types import Trajectory
 from trajbench.validate.actuators import DEFAULT_DRIVES, SUPPLY_PRESSURE
 from trajbench.validate.drive import (
     DRIVE_KEYS,
@@ -32,22 +30,6 @@ from trajbench.validate.results import validate_results
 
 HOLD_TOL = 1e-9
 """Largest drift [rad] of a held posture when the integrator holds part of the load."""
-
-
-@pytest.fixture(scope="module")
-def exo() -> ExoModel:
-    return ExoModel()
-
-
-@pytest.fixture(scope="module")
-def plan() -> Trajectory:
-    """A 3 s rest-to-rest motion of all four joints through 5 keypoints."""
-    t = np.linspace(0.0, 3.0, 5)
-    q0, amp = np.deg2rad([-10, -20, 40, 0]), np.deg2rad([15, 30, 50, 30])
-    result = make("quintic").plan(Keypoints(t, q0 + amp * np.sin(np.pi * t / 3.0)[:, None] ** 2),
-                                  load_profile().limits, rng=np.random.default_rng(0))  # fmt: skip
-    assert result.trajectory is not None
-    return result.trajectory
 
 
 def test_defaults_are_the_models(exo: ExoModel, plan: Trajectory) -> None:

@@ -12,13 +12,11 @@ from numpy.testing import assert_array_equal
 
 from tests.report.fakes import build_fake_db
 from trajbench.errors import InputError
-from trajbench.registry import make
 from trajbench.report.claims import NOT_MEASURED, claims_table
 from trajbench.report.content import build_content
 from trajbench.report.data import load_report_data
-from trajbench.robot import load_profile
 from trajbench.store import ResultsStore
-from trajbench.types import Keypoints, Trajectory
+from trajbench.types import Trajectory
 from trajbench.validate.calibration import (
     BAND,
     drinking_cases,
@@ -37,22 +35,6 @@ from trajbench.validate.family import SPREAD, is_plant_source, plant_family, pla
 from trajbench.validate.mujoco_model import ExoModel
 from trajbench.validate.replay import replay
 from trajbench.validate.results import validate_results
-
-
-@pytest.fixture(scope="module")
-def exo() -> ExoModel:
-    return ExoModel()
-
-
-@pytest.fixture(scope="module")
-def plan() -> Trajectory:
-    """A 3 s rest-to-rest motion of all four joints through 5 keypoints."""
-    t = np.linspace(0.0, 3.0, 5)
-    q0, amp = np.deg2rad([-10, -20, 40, 0]), np.deg2rad([15, 30, 50, 30])
-    result = make("quintic").plan(Keypoints(t, q0 + amp * np.sin(np.pi * t / 3.0)[:, None] ** 2),
-                                  load_profile().limits, rng=np.random.default_rng(0))  # fmt: skip
-    assert result.trajectory is not None
-    return result.trajectory
 
 
 def test_ideal_is_todays_drive_and_replays_as_before(exo: ExoModel, plan: Trajectory) -> None:
