@@ -48,7 +48,19 @@ SCHEMA_VERSION = 6
 experiment's limits, 3 the trial's task, 4 the progress series, 5 what the run's planner saw
 of its trial."""
 
-SCHEMA = """
+PROGRESS_TABLE = """
+CREATE TABLE IF NOT EXISTS progress (
+    run_id INTEGER NOT NULL REFERENCES run(id) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    step TEXT NOT NULL,
+    data BLOB NOT NULL,
+    PRIMARY KEY (run_id, name, seed)
+);
+"""
+"""The progress series' table (schema version 5; also the migration from 4)."""
+
+SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS experiment (
     id INTEGER PRIMARY KEY,
@@ -119,15 +131,7 @@ CREATE TABLE IF NOT EXISTS series (
     data BLOB NOT NULL,
     PRIMARY KEY (run_id, source, name, joint)
 );
-CREATE TABLE IF NOT EXISTS progress (
-    run_id INTEGER NOT NULL REFERENCES run(id) ON DELETE CASCADE,
-    name TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    step TEXT NOT NULL,
-    data BLOB NOT NULL,
-    PRIMARY KEY (run_id, name, seed)
-);
-CREATE INDEX IF NOT EXISTS metric_by_name ON metric (name, joint);
+{PROGRESS_TABLE}CREATE INDEX IF NOT EXISTS metric_by_name ON metric (name, joint);
 CREATE INDEX IF NOT EXISTS run_by_experiment ON run (experiment_id, planner);
 """
 
@@ -144,16 +148,7 @@ MIGRATIONS: dict[int, str] = {
     3: """
     ALTER TABLE trial ADD COLUMN task TEXT NOT NULL DEFAULT '';
     """,
-    4: """
-    CREATE TABLE IF NOT EXISTS progress (
-        run_id INTEGER NOT NULL REFERENCES run(id) ON DELETE CASCADE,
-        name TEXT NOT NULL,
-        seed INTEGER NOT NULL,
-        step TEXT NOT NULL,
-        data BLOB NOT NULL,
-        PRIMARY KEY (run_id, name, seed)
-    );
-    """,
+    4: PROGRESS_TABLE,
     5: """
     ALTER TABLE run ADD COLUMN planned_from TEXT NOT NULL DEFAULT 'keypoints';
     """,
