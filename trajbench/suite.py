@@ -33,11 +33,11 @@ from trajbench.errors import InputError
 from trajbench.executors import Executor
 from trajbench.experiment import ExperimentConfig
 from trajbench.metrics.catalogue import RAD_TO_DEG
-from trajbench.report.claims import ClaimResult, check_claims, learning_reference
+from trajbench.report.claims import ClaimResult, change_cell, check_claims, learning_reference
 from trajbench.report.data import BASELINE_PLANNER, OK_STATUS, PAPER_PLANNER, load_report_data
 from trajbench.report.runset import PairedComparison, build_run_set, jerk_scores
 from trajbench.report.stats import bootstrap_interval
-from trajbench.report.tables import fmt_ci, fmt_pct, paper_pct
+from trajbench.report.tables import paper_pct
 from trajbench.runner import run_or_reuse
 from trajbench.store import RESULTS_FILE, ResultsStore
 
@@ -473,12 +473,6 @@ def _change(c: PairedComparison | None) -> tuple[float, float, float, int]:
     return c.mean.mean, c.mean.ci[0], c.mean.ci[1], int(c.mean.n)
 
 
-def _pct(c: PairedComparison | None) -> str:
-    """``-63.0% [-64.0, -61.9]``, as the claims check prints a change."""
-    mean, low, high, _ = _change(c)
-    return f"{fmt_pct(mean)} {fmt_ci((low, high))}" if np.isfinite(mean) else fmt_pct(mean)
-
-
 def _claims_markdown(board: Leaderboard) -> list[str]:
     """Per task, the paper's headline claims and what the learning adds (empty without ppo)."""
     rows = [(r, c) for r in board.tasks for c in r.claims if c.reading.run_set is not None]
@@ -500,8 +494,8 @@ def _claims_markdown(board: Leaderboard) -> list[str]:
     for r, c in rows:
         n = _change(c.change)[3]
         line = (f"| {r.task} | {c.reading.label} | {c.claim.quantity} | {n} | "
-                f"{_pct(c.change)} | {paper_pct(c.claim.change_pct)} | {c.verdict} | "
-                f"{_pct(c.learning)} ({c.learning_reference}) |")  # fmt: skip
+                f"{change_cell(c.change)} | {paper_pct(c.claim.change_pct)} | {c.verdict} | "
+                f"{change_cell(c.learning)} ({c.learning_reference}) |")  # fmt: skip
         lines.append(line + (f" {c.family_agreement or '–'} |" if family else ""))
     return lines
 

@@ -389,7 +389,7 @@ def _mean_cell(s: ChangeSummary | None, *, with_sd: bool = True) -> str:
     return f"{text} ± {fmt(s.sd)}" if with_sd and np.isfinite(s.sd) else text
 
 
-def _change_cell(c: PairedComparison | None) -> str:
+def change_cell(c: PairedComparison | None) -> str:
     """``-66.0% [-66.9, -65.3]`` of a comparison's mean of joints."""
     if c is None or c.mean is None:
         return DASH
@@ -441,7 +441,7 @@ def claims_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
                 interval_cell(r.mean),
                 trials_cell(r.mean),
                 r.direction,
-                _change_cell(r.learning),
+                change_cell(r.learning),
                 vt,
                 v,
                 *((r.family_agreement or DASH,) if family else ()),
@@ -510,7 +510,7 @@ def rules_table(results: Sequence[ClaimResult], caveat: str = "") -> Table:
                 cells.append(DASH)
                 continue
             said = verdict(c.mean.ci, r.claim.change_pct, c.mean.n)
-            cells.append(f"{_change_cell(c)} {_caveated(said, caveat)}")
+            cells.append(f"{change_cell(c)} {_caveated(said, caveat)}")
         rows.append((r.reading.label, r.claim.quantity, paper_pct(r.claim.change_pct), *cells))
     note = (
         "The paper does not say how its fifth-order polynomial sets the velocities and"
