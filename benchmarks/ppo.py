@@ -874,10 +874,11 @@ def stacked_speed(args: argparse.Namespace) -> None:
     one), and the floor (:func:`_floor_seconds` at the profile's sizes: ``n_steps`` distinct
     states per minibatch, as under Algorithm 1's t ~ U(0, 1)). Prints each time (wall and the
     CPU time of the training: on a loaded machine the CPU time, one torch thread, is the
-    steadier), the ratios within each round against the targets, the load and the busiest
-    other processes, and whether each loop gave the same plan in every round and how far the
-    loops' plans are apart. ``--compile`` then measures torch.compile of the step's loss head
-    in fresh processes (:func:`compile_figures`).
+    steadier), the ratios within each round against the targets (every second round runs the
+    loops in reverse order, so that a drift of the machine's speed cancels over a pair), the
+    load and the busiest other processes, and whether each loop gave the same plan in every
+    round and how far the loops' plans are apart. ``--compile`` then measures torch.compile of
+    the step's loss head in fresh processes (:func:`compile_figures`).
     """
     limits = load_profile().limits
     series = load_dataset(args.dataset)[args.trial_index]
@@ -903,7 +904,9 @@ def stacked_speed(args: argparse.Namespace) -> None:
         site = checkout(args.before, Path(folder)) if "before" in loops else None
         for r in range(args.rounds):
             row: dict[str, tuple[float, float]] = {}
-            for name in loops:
+            # Odd rounds run the loops in reverse: a machine whose speed drifts over a round
+            # then favours no loop across a pair of rounds.
+            for name in loops if r % 2 == 0 else loops[::-1]:
                 start, cpu = time.perf_counter(), time.process_time()
                 if name == "floor":
                     with deterministic_torch():
