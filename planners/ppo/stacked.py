@@ -591,11 +591,13 @@ class StackedUpdate:
             return losses, self._backward(
                 out, g_mean, self._clamp_grad(g_log_std, out.log_std_raw), g_value
             )
-        # Once per distinct state of each seed's minibatch (padded to the largest count).
+        # Once per distinct state of each seed's minibatch, padded to the minibatch's size: a
+        # width that depends on the seed alone (padding to the stack's largest count changed
+        # the products' and sums' lengths, and with them a seed's bits, with the other seeds).
         self._rollout = None
         seeds = th.arange(self.size).unsqueeze(1)
         parts = [distinct_states(o) for o in _take(obs, flat)]
-        width = max(d.shape[0] for d, _ in parts)
+        width = flat.shape[1]
         rows = th.stack([th.cat([d, d[:1].expand(width - d.shape[0], -1)]) for d, _ in parts])
         where = (th.stack([inv for _, inv in parts]) + seeds * width).reshape(-1)
         out = self._forward(rows)

@@ -163,7 +163,9 @@ def test_gradient_clipping_is_per_seed(profile_limits) -> None:
         assert th.equal(a, b), f"{name}: the seed's step does not depend on the others"
 
 
-def test_a_seeds_training_does_not_depend_on_the_stack(profile_limits, monkeypatch) -> None:
+@pytest.mark.parametrize("sampling", ["continuous", "random"])
+def test_a_seeds_training_does_not_depend_on_the_stack(profile_limits, monkeypatch,
+                                                       sampling) -> None:  # fmt: skip
     """Rollouts evaluated by the stack, and with one learning rate Adam on the stacked
     tensors: seed 5's parameters and Adam state after two updates are the same bits alone,
     among 3 seeds and among 5 (batched products of other batch sizes, values of states padded
@@ -174,7 +176,7 @@ def test_a_seeds_training_does_not_depend_on_the_stack(profile_limits, monkeypat
     adam = stacked._adam
     monkeypatch.setattr(stacked, "_adam", lambda group, params, *rest: (
         calls.append(len(params)), adam(group, params, *rest)))  # fmt: skip
-    config = make_config("test", sampling="continuous")
+    config = make_config("test", sampling=sampling)
     config = replace(config, ppo=replace(config.ppo, n_steps=32, batch_size=16, n_epochs=2,
                                          learning_rate=3e-3))  # fmt: skip
     problem = TrajectoryCorrectionEnv(synthetic_keypoints(), profile_limits, config)
