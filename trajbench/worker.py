@@ -47,10 +47,8 @@ def _plan_and_score(task: Task) -> RunRecord:
     result = planner.plan(task.trial.keypoints, task.limits, rng=rng,
                           demonstrations=demonstrations)  # fmt: skip
     info = dict(result.info)
-    series = tuple(
-        (name, "all", 1.0, np.asarray(values, dtype=float))
-        for name, values in info.pop("series", {}).items()
-    )
+    # a planner's own series (``info["series"]``: name to values, one a step; "all" joints)
+    series = series_rows(info.pop("series", {}), 1.0)
     progress: tuple[ProgressRow, ...] = tuple(
         (str(name), int(seed), str(step), np.asarray(values, dtype=float).ravel())
         for name, seed, step, values in info.pop(PROGRESS_INFO, ())
