@@ -97,6 +97,10 @@ BOX_QP_KKT_TOL = 1e-6
 """Largest accepted projected-gradient residual of the keypoint box QP, relative to the size of
 its gradient terms (the optimality certificate checked whatever the solver said)."""
 
+ACTIVE_SET_TOL = 1e-12
+"""A bound is kept in :func:`active_set_box_qp` while its multiplier, relative to the gradient
+terms as in :func:`box_qp_residual`, is above minus this."""
+
 BOUND_ATOL = 1e-9
 """A keypoint value within this distance [rad] of its box edge counts as on it."""
 
@@ -285,6 +289,68 @@ def polish_box_qp(m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray) 
             rhs = -(b[free, j] + m[np.ix_(free, ~free)] @ x[~free])
             x[free] = np.linalg.lstsq(m[np.ix_(free, free)], rhs, rcond=None)[0]
         out[:, j] = x
+    return out
+
+
+def active_set_box_qp(
+    m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray, max_iter: int = 200
+) -> NDArray:
+    """The box QP's optimum by primal active-set iterations, started from a candidate.
+
+    Used when the solver's answer, polished on its own active set (:func:`polish_box_qp`), is
+    not certified: a value the solver left just off a bound, or one fixed on a bound whose
+    multiplier has the wrong sign. Each iteration solves the free values exactly on the current
+    active set. It then steps towards that point as far as the box allows, fixing the value
+    that meets a bound. Once the step is whole, it frees the bound whose multiplier is the most
+    negative, beyond :data:`ACTIVE_SET_TOL` relative to the gradient terms (far below the
+    certificate's tolerance: a point that only just meets the certificate can still cost
+    measurably more than the optimum). Per column (joint), as in :func:`box_qp_residual`.
+
+    Args:
+        m: Hessian, shape (K, K), positive definite.
+        b: linear terms, shape (K, J).
+        p: the starting candidate, shape (K, J).
+        lo: lower bounds, shape (K, J).
+        hi: upper bounds, shape (K, J).
+        max_iter: iterations per column at most.
+
+    Returns:
+        Shape (K, J), within the bounds.
+    """
+    out = np.empty_like(p)
+    for j in range(p.shape[1]):
+        low, high = lo[:, j], hi[:, j]
+        x = np.clip(p[:, j], low, high)
+        at_lo = x <= low + ACTIVE_ATOL
+        at_hi = ~at_lo & (x >= high - ACTIVE_ATOL)
+        x = np.where(at_lo, low, np.where(at_hi, high, x))
+        for _ in range(max_iter):
+            free = ~(at_lo | at_hi)
+            target = x.copy()
+            if free.any():
+                rhs = -(b[free, j] + m[np.ix_(free, ~free)] @ x[~free])
+                target[free] = np.linalg.lstsq(m[np.ix_(free, free)], rhs, rcond=None)[0]
+            step = target - x
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(step < 0, (low - x) / step, np.where(step > 0, (high - x) / step,
+                                                                      np.inf))  # fmt: skip
+            room = np.where(free, room, np.inf)
+            blocking = int(np.argmin(room))
+            if room[blocking] < 1.0:  # a free value meets its bound first: fix it there
+                x = np.clip(x + room[blocking] * step, low, high)
+                at_lo[blocking] = step[blocking] < 0
+                at_hi[blocking] = step[blocking] > 0
+                x[blocking] = low[blocking] if at_lo[blocking] else high[blocking]
+                continue
+            x = target
+            grad = m @ x + b[:, j]
+            scale = np.abs(m) @ np.abs(x) + np.abs(b[:, j]) + 1.0
+            multiplier = np.where(at_lo, grad, np.where(at_hi, -grad, np.inf)) / scale
+            worst = int(np.argmin(multiplier))
+            if multiplier[worst] >= -ACTIVE_SET_TOL:
+                break
+            at_lo[worst] = at_hi[worst] = False  # the wrong-signed bound is let go
+        out[:, j] = np.clip(x, low, high)
     return out
 
 
@@ -754,6 +820,12 @@ def solve_min_jerk(
             ):
                 p = np.clip(polished, lo, hi)
             residual = box_qp_residual(m_red, b_red, p, lo, hi)
+            if residual > BOX_QP_KKT_TOL:  # not certified: the active set itself is wrong
+                refined = active_set_box_qp(m_red, b_red, p, lo, hi)
+                refined_residual = box_qp_residual(m_red, b_red, refined, lo, hi)
+                if refined_residual < residual:
+                    p, residual = refined, refined_residual
+                    info["active_set_refined"] = True
             info["kkt_residual"] = residual
             if residual > BOX_QP_KKT_TOL or (qp_solver == "ipopt" and not stats.get("success")):
                 raise _failure(stats, f"keypoint QP (KKT residual {residual:.2g})", info)

@@ -9,11 +9,13 @@ import pytest
 from numpy.testing import assert_allclose
 
 from tests.helpers import drinking_like_keypoints
+from trajbench import minjerk
 from trajbench.checks import describe_limit_violations, keypoint_errors
 from trajbench.curves import jerk_cost, reference_spline
 from trajbench.errors import InputError, PlanFailure
 from trajbench.minjerk import (
     QP_SOLVERS,
+    active_set_box_qp,
     box_qp_residual,
     optimal_jerk_cost,
     polish_box_qp,
@@ -251,6 +253,79 @@ def test_bad_options_raise_input_error(kwargs, field) -> None:
     with pytest.raises(InputError) as err:
         CasadiMinJerkPlanner(**kwargs)
     assert err.value.field == f"casadi-minjerk.{field}"
+
+
+def _enumerated_box_qp(m: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The box QP's optimum by trying every active set (each value free, at lo or at hi)."""
+    import itertools
+
+    best, best_cost = None, np.inf
+    for choice in itertools.product((0, 1, 2), repeat=b.shape[0]):
+        c = np.array(choice)
+        x = np.where(c == 1, lo[:, 0], np.where(c == 2, hi[:, 0], 0.0))
+        free = c == 0
+        if free.any():
+            rhs = -(b[free, 0] + m[np.ix_(free, ~free)] @ x[~free])
+            x[free] = np.linalg.solve(m[np.ix_(free, free)], rhs)
+        if (x < lo[:, 0] - 1e-12).any() or (x > hi[:, 0] + 1e-12).any():
+            continue
+        cost = 0.5 * x @ m @ x + b[:, 0] @ x
+        if cost < best_cost:
+            best, best_cost = x, cost
+    assert best is not None
+    return best[:, None]
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_active_set_iterations_reach_the_box_qps_optimum(seed: int) -> None:
+    """From any start (inside, on every bound, a wrong active set a hair off the bounds) the
+    iterations end at the optimum found by trying every active set, and certify it."""
+    rng = np.random.default_rng(seed)
+    k = 5
+    a = rng.normal(size=(k, k))
+    m = a @ a.T + 0.1 * np.eye(k)
+    b = rng.normal(scale=3.0, size=(k, 1))
+    lo, hi = -np.ones((k, 1)), np.ones((k, 1))
+    want = _enumerated_box_qp(m, b, lo, hi)
+    wrong = np.where(want > 0, lo + 5e-8, hi - 5e-8)  # every value just off the other bound
+    for start in (np.zeros((k, 1)), lo.copy(), hi.copy(), wrong):
+        got = active_set_box_qp(m, b, start, lo, hi)
+        assert_allclose(got, want, atol=1e-9, err_msg=f"from {start.ravel()}")
+        assert box_qp_residual(m, b, got, lo, hi) <= 1e-9
+
+
+def test_an_answer_on_the_wrong_active_set_is_refined_and_certified(monkeypatch) -> None:
+    """IPOPT made to answer a hair inside every upper bound (a fault injected: the polish then
+    fixes every keypoint on its bound, the wrong active set). The active-set iterations refine
+    it to the certified optimum, which the plan says; without them it is a solver failure."""
+    from trajbench.robot import load_profile
+
+    kp, limits = drinking_like_keypoints(), load_profile().limits
+    honest = solve_min_jerk(kp, limits, tolerance=0.01, dt=DT)
+    real = minjerk._box_qp
+
+    def off_every_upper_bound(k: int, solver: str):  # type: ignore[no-untyped-def]
+        solve = real(k, solver)
+
+        class Answer:
+            def __call__(self, m, b, lo, hi, q):  # type: ignore[no-untyped-def]
+                solve(m, b, lo, hi, q)
+                return np.asarray(hi) - 5e-8
+
+            def stats(self):  # type: ignore[no-untyped-def]
+                return solve.stats()
+
+        return Answer()
+
+    monkeypatch.setattr(minjerk, "_box_qp", off_every_upper_bound)
+    refined = solve_min_jerk(kp, limits, tolerance=0.01, dt=DT)
+    assert refined.info["active_set_refined"] is True
+    assert refined.info["kkt_residual"] <= 1e-12, "refined to the optimum, not to the certificate"
+    assert "active_set_refined" not in honest.info
+    assert refined.jerk_integral == pytest.approx(honest.jerk_integral, rel=1e-9)
+    monkeypatch.setattr(minjerk, "active_set_box_qp", lambda m, b, p, lo, hi: p)
+    with pytest.raises(PlanFailure, match="KKT residual"):
+        solve_min_jerk(kp, limits, tolerance=0.01, dt=DT)
 
 
 def test_polish_and_residual_of_a_known_box_qp() -> None:
