@@ -121,6 +121,22 @@ def test_trial_points_draw_every_trial_on_linear_axes_with_marks() -> None:
         "***", "**", "*", "", ""]  # fmt: skip
 
 
+def test_a_points_panel_may_name_its_own_groups() -> None:
+    """A panel of two muscle groups beside one of four joints: each its own ticks and ids."""
+    rng = np.random.default_rng(2)
+    groups = {"stretch [mm/s]": ["elbow flexors", "shoulder"]}
+    fig = trial_points({"stretch [mm/s]": {"quintic": TrialPoints(rng.random((2, 5)))},
+                        "torque [N m]": {"quintic": TrialPoints(rng.random((4, 5)))}},
+                       groups=groups)  # fmt: skip
+    stretch, torque = fig.axes
+    svg = _svg(fig)
+    assert stretch.get_xlim() == (-0.5, 1.5) and torque.get_xlim() == (-0.5, 3.5)
+    assert 'id="points-quintic-elbow_flexors"' in svg and 'id="points-quintic-shoulder"' in svg
+    assert 'id="points-quintic-J4"' in svg
+    fig.canvas.draw()
+    assert [t.get_text() for t in stretch.get_xticklabels()] == groups["stretch [mm/s]"]
+
+
 def test_small_multiples_one_panel_per_planner_with_the_baseline_faint() -> None:
     s = np.linspace(0, 1, 40)[:, None] * np.ones((1, 4))
     bands = {name: band([k * s, (k + 0.5) * s]) for k, name in

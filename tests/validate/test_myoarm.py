@@ -288,6 +288,12 @@ def test_the_leaderboard_and_report_show_the_replay(validated: Path) -> None:
     text = (validated.parent / "report.md").read_text(encoding="utf-8")
     assert "Executed motion (myoarm)" in text and "BIClong peak stretch velocity" in text
     assert "R2 (myoarm)" not in text and "Executed tracking error (myoarm)" not in text
+    html = (validated.parent / "report.html").read_text(encoding="utf-8")
+    assert 'id="fig-myoarm"' in html and "The musculoskeletal replay (myoArm)" in html
+    svg = (validated.parent / "figures" / "fig-myoarm.svg").read_text(encoding="utf-8")
+    for planner in ("quintic", "spline"):
+        for group in ("elbow_flexors", "shoulder_muscles", "J1", "J4"):
+            assert f'id="points-{planner}-{group}"' in svg, (planner, group)
 
 
 def test_the_range_violation_describes_itself() -> None:

@@ -528,21 +528,30 @@ def significance_mark(p: float) -> str:
 
 @dataclass(frozen=True)
 class TrialPoints:
-    """One planner's per-trial values of a per-joint metric (a points panel's column).
+    """One planner's per-trial values of a metric per group (a points panel's column).
 
     Attributes:
-        values: per joint, the trials' values in the displayed unit, shape (4, n) (NaN: none).
-        marks: per joint, a significance mark (``*``) or ``""``.
+        values: per group (joint), the trials' values in the displayed unit, shape (G, n),
+            G = 4 joints unless the panel names its groups (NaN: none).
+        marks: per group, a significance mark (``*``) or ``""``; none when empty.
     """
 
     values: NDArray[np.float64]
-    marks: tuple[str, ...] = ("", "", "", "")
+    marks: tuple[str, ...] = ()
 
 
-def trial_points(panels: Mapping[str, Mapping[str, TrialPoints]], title: str = "") -> Figure:
-    """Per-trial dot plots of a per-joint value on linear axes: per panel (metric), per joint a
-    group of columns, one per planner, each trial a dot, the mean a bar with ± SD whiskers, and
-    the planner's significance mark above it.
+JOINT_GROUPS: tuple[str, ...] = tuple(f"J{j + 1}" for j in range(N_JOINTS))
+"""The groups of a points panel that names none: the four joints."""
+
+
+def trial_points(
+    panels: Mapping[str, Mapping[str, TrialPoints]],
+    title: str = "",
+    groups: Mapping[str, Sequence[str]] | None = None,
+) -> Figure:
+    """Per-trial dot plots of a value per group (joint) on linear axes: per panel (metric), per
+    group a cluster of columns, one per planner, each trial a dot, the mean a bar with ± SD
+    whiskers, and the planner's significance mark above it.
 
     A planner whose mean lies more than :data:`OFFSCALE` times the panel's median mean is off
     the scale: an arrow at the top of its column with its mean written beside it.
@@ -550,10 +559,12 @@ def trial_points(panels: Mapping[str, Mapping[str, TrialPoints]], title: str = "
     Args:
         panels: per panel title (with unit), per planner label, its :class:`TrialPoints`.
         title: the figure's title.
+        groups: per panel title, the names of its groups (tick labels); a panel not named has
+            the four joints, :data:`JOINT_GROUPS`.
 
     Returns:
-        The figure; each column's dots have the SVG id ``points-LABEL-J<joint>``, an
-        off-scale column's arrow ``offscale-LABEL-J<joint>``.
+        The figure; each column's dots have the SVG id ``points-LABEL-GROUP`` (GROUP ``J1`` to
+        ``J4`` for the joints), an off-scale column's arrow ``offscale-LABEL-GROUP``.
     """
     labels = list(dict.fromkeys(lab for p in panels.values() for lab in p))
     styles = planner_styles(labels)
@@ -566,8 +577,10 @@ def trial_points(panels: Mapping[str, Mapping[str, TrialPoints]], title: str = "
         handles: dict[str, Any] = {}
         width = 0.8 / max(len(labels), 1)
         for (ax,), (panel, by_label) in zip(grid, panels.items(), strict=False):
+            names = list((groups or {}).get(panel, JOINT_GROUPS))
+            tags = [gid_part(name) for name in names]
             means = {(lab, j): float(np.nanmean(tp.values[j]))
-                     for lab, tp in by_label.items() for j in range(N_JOINTS)
+                     for lab, tp in by_label.items() for j in range(len(names))
                      if np.isfinite(tp.values[j]).any()}  # fmt: skip
             median = float(np.median(list(means.values()))) if means else float("nan")
             on = [v for (lab, j), mu in means.items() if not mu > OFFSCALE * abs(median)
@@ -580,7 +593,7 @@ def trial_points(panels: Mapping[str, Mapping[str, TrialPoints]], title: str = "
                 st, tp = styles[label], by_label[label]
                 handles.setdefault(label, Line2D([], [], color=st.color, marker=st.marker,
                                                  ls="", ms=6))  # fmt: skip
-                for j in range(N_JOINTS):
+                for j in range(len(names)):
                     vals = tp.values[j][np.isfinite(tp.values[j])]
                     if not len(vals):
                         continue
@@ -592,26 +605,28 @@ def trial_points(panels: Mapping[str, Mapping[str, TrialPoints]], title: str = "
                                     ha="center", va="top", fontsize=7, color=st.color,
                                     rotation=90, arrowprops={"arrowstyle": "->",
                                                              "color": st.color},
-                                    gid=f"offscale-{gid_part(label)}-J{j + 1}")  # fmt: skip
+                                    gid=f"offscale-{gid_part(label)}-{tags[j]}")  # fmt: skip
                         continue
                     jitter = (rng.random(len(vals)) - 0.5) * width * 0.6
                     ax.plot(x + jitter, vals, ls="", marker=st.marker, ms=3, color=st.color,
                             alpha=0.55, mec="none",
-                            gid=f"points-{gid_part(label)}-J{j + 1}")  # fmt: skip
+                            gid=f"points-{gid_part(label)}-{tags[j]}")  # fmt: skip
                     ax.plot([x - width * 0.4, x + width * 0.4], [mu, mu], color=st.color, lw=2)
                     ax.plot([x, x], [mu - sd, mu + sd], color=st.color, lw=1)
-                    if tp.marks[j]:
+                    if j < len(tp.marks) and tp.marks[j]:
                         ax.text(x, max(vals.max(), mu + sd), tp.marks[j], ha="center",
                                 va="bottom", fontsize=8, color="#000000",
-                                gid=f"mark-{gid_part(label)}-J{j + 1}")  # fmt: skip
+                                gid=f"mark-{gid_part(label)}-{tags[j]}")  # fmt: skip
             ax.set_ylim(low_y, top_y)
-            ax.set_xlim(-0.5, N_JOINTS - 0.5)
-            ax.xaxis.set_major_locator(FixedLocator(list(range(N_JOINTS))))
-            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _p: f"J{round(v) + 1}"))
+            ax.set_xlim(-0.5, len(names) - 0.5)
+            ax.xaxis.set_major_locator(FixedLocator(list(range(len(names)))))
+            ax.xaxis.set_major_formatter(FuncFormatter(
+                lambda v, _p, names=names: names[round(v)] if 0 <= round(v) < len(names) else ""
+            ))  # fmt: skip
             ax.xaxis.set_minor_locator(NullLocator())
             ax.yaxis.set_major_locator(MaxNLocator(MAX_TICKS))
-            for sep in (0.5, 1.5, 2.5):
-                ax.axvline(sep, color="#cccccc", lw=0.8)
+            for sep in np.arange(0.5, len(names) - 1):
+                ax.axvline(float(sep), color="#cccccc", lw=0.8)
             ax.grid(axis="x", visible=False)
             ax.set_ylabel(panel, fontsize=FONT_SMALL)
         _legend(fig, handles, 5, title)

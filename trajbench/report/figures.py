@@ -656,6 +656,52 @@ def tracking_figures(
     return out
 
 
+MYOARM_SOURCE = "myoarm"
+"""The execution source of the musculoskeletal replay (``--validate myoarm``)."""
+
+MYOARM_STRETCH_GROUPS: tuple[tuple[str, str], ...] = (
+    ("elbow_flexors", "elbow flexors"), ("shoulder", "shoulder muscles"),
+)  # fmt: skip
+"""The muscle groups of the stretch panel: (metric suffix, tick label)."""
+
+
+def myoarm_figures(exec_sets: Mapping[str, RunSet]) -> list[ReportFigure]:
+    """The myoArm replay per trial, when it ran: each muscle group's peak stretch velocity
+    [mm/s] and each joint's peak human joint torque [N m], as per-trial dot plots."""
+    run_set = exec_sets.get(MYOARM_SOURCE)
+    if run_set is None or not run_set.trials:
+        return []
+    stretch, torque = "peak stretch velocity [mm/s]", "peak human joint torque [N m]"
+    panels: dict[str, dict[str, TrialPoints]] = {stretch: {}, torque: {}}
+    n = len(run_set.trials)
+    for label in run_set.labels:
+        columns = {
+            stretch: [run_set.series(label, f"myo_peak_stretch_vel_{g}", "all") * 1e3
+                      for g, _ in MYOARM_STRETCH_GROUPS],
+            torque: [run_set.series(label, "myo_peak_torque", joint) for joint in JOINTS],
+        }  # fmt: skip
+        for panel, series in columns.items():
+            values = np.full((len(series), n), np.nan)
+            for g, per_trial in enumerate(series):
+                values[g, : len(per_trial)] = np.asarray(per_trial, dtype=float)
+            if np.isfinite(values).any():
+                panels[panel][label] = TrialPoints(values)
+    panels = {k: v for k, v in panels.items() if v}
+    if not panels:
+        return []
+    groups = {stretch: [name for _, name in MYOARM_STRETCH_GROUPS]}
+    caption = (
+        f"The plans replayed on MyoSuite's myoArm, per trial of its run set ({n} trials): the"
+        " peak stretch (lengthening) velocity of the elbow flexors (biceps, long and short"
+        " head; brachialis; brachioradialis) and of ten shoulder muscles, and the peak human"
+        " joint torque per joint from inverse dynamics (docs/validation.md §9). A dot per trial,"
+        " the mean (bar) ± SD (whisker). A slower stretch is gentler: spastic muscles resist"
+        " fast stretch."
+    )
+    fig = trial_points(panels, groups=groups)
+    return [drawn("fig-myoarm", "The musculoskeletal replay (myoArm)", caption, fig)]
+
+
 def find_renders(results_dir: Path) -> list[Path]:
     """MuJoCo render PNGs in the results folder, at most :data:`MAX_RENDERS`."""
     found = []
@@ -722,5 +768,6 @@ def build_figures(
     out.append(progress_figure(store, data, run_set))
     out += tracking_figures(store, exec_sets, motions.retimed(list(run_set.labels)), units,
                             comparisons.baseline)  # fmt: skip
+    out += myoarm_figures(exec_sets)
     out += render_figures(results_dir)
     return out

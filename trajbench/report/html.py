@@ -199,7 +199,7 @@ def render_html(content: ReportContent, formats: Sequence[str] = DEFAULT_FORMATS
         _figures(content, ["fig-reward", "fig-progress"], formats),
         "</section>",
         '<section id="validation"><h2>Executed motion (paper Figs. 14/15)</h2>',
-        _figures(content, ["fig-tracking"], formats),
+        _figures(content, ["fig-tracking", "fig-myoarm"], formats),
         *(table_html(t, fold=True) for t in content.execution),
         _figures(content, ["fig-render"], formats),
         "</section>",
