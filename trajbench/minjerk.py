@@ -303,11 +303,13 @@ def active_set_box_qp(
     active set. It then steps towards that point as far as the box allows, fixing the value
     that meets a bound. Once the step is whole, it frees the bound whose multiplier is the most
     negative, beyond :data:`ACTIVE_SET_TOL` relative to the gradient terms (far below the
-    certificate's tolerance: a point that only just meets the certificate can still cost
-    measurably more than the optimum). Per column (joint), as in :func:`box_qp_residual`.
+    certificate's tolerance: a point far from the solver's own answers that only just meets the
+    certificate can cost measurably more than the optimum). Per column (joint), as in
+    :func:`box_qp_residual`.
 
     Args:
-        m: Hessian, shape (K, K), positive definite.
+        m: Hessian, shape (K, K), positive semidefinite (a singular free block is solved in
+            the least-squares sense, as in :func:`polish_box_qp`).
         b: linear terms, shape (K, J).
         p: the starting candidate, shape (K, J).
         lo: lower bounds, shape (K, J).
