@@ -215,6 +215,11 @@ experiment_option = click.option(
 """The experiment of a results database a command reads."""
 
 
+def results_arguments(fn: F) -> F:
+    """The RESULTS argument (a results folder or its results.sqlite) and ``--experiment``."""
+    return click.argument("results", type=click.Path(dir_okay=True))(experiment_option(fn))
+
+
 def profile_option(help: str) -> Callable[[F], F]:
     """``--profile quick|paper``: the training budget of learning planners, the same setting as
     ``--planner-opt ppo.profile`` (None: not given, so that the two routes can be told apart)."""

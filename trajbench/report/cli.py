@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
 
 import click
 
-from trajbench.cli_support import experiment_option, handle_errors, units_option
-
-F = TypeVar("F", bound=Callable[..., Any])
+from trajbench.cli_support import handle_errors, results_arguments, units_option
 
 EXIT_REGRESSION = 1
 """Exit code of ``trajbench check`` when something regressed."""
@@ -29,13 +25,8 @@ formats_option = click.option(
 is one line and exit 2 with nothing written)."""
 
 
-def _results_arguments(fn: F) -> F:
-    """The RESULTS argument and the --experiment option, shared by both commands."""
-    return click.argument("results", type=click.Path(dir_okay=True))(experiment_option(fn))
-
-
 @click.command(name="report")
-@_results_arguments
+@results_arguments
 @click.option(
     "--out",
     "out_dir",
@@ -84,7 +75,7 @@ def report_command(
 
 
 @click.command(name="check")
-@_results_arguments
+@results_arguments
 @click.option(
     "--baseline",
     "baseline",

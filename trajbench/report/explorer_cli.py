@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import click
 
-from trajbench.cli_support import experiment_option, handle_errors
+from trajbench.cli_support import handle_errors, results_arguments
 
 
 @click.command(name="explore")
-@click.argument("results", type=click.Path(dir_okay=True))
-@experiment_option
+@results_arguments
 @click.option(
     "--out",
     "out_dir",
