@@ -281,14 +281,26 @@ def polish_box_qp(m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray) 
     """
     out = np.empty_like(p)
     for j in range(p.shape[1]):
-        at_lo = p[:, j] <= lo[:, j] + ACTIVE_ATOL
-        at_hi = ~at_lo & (p[:, j] >= hi[:, j] - ACTIVE_ATOL)
-        x = np.where(at_lo, lo[:, j], np.where(at_hi, hi[:, j], p[:, j]))
-        free = ~(at_lo | at_hi)
-        if free.any():
-            rhs = -(b[free, j] + m[np.ix_(free, ~free)] @ x[~free])
-            x[free] = np.linalg.lstsq(m[np.ix_(free, free)], rhs, rcond=None)[0]
-        out[:, j] = x
+        x, at_lo, at_hi = _on_bounds(p[:, j], lo[:, j], hi[:, j])
+        out[:, j] = _solve_free(m, b[:, j], x, ~(at_lo | at_hi))
+    return out
+
+
+def _on_bounds(x: NDArray, low: NDArray, high: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """One column's values with those within :data:`ACTIVE_ATOL` of a bound set on it, and
+    which are at the lower and at the upper bound, shape (K,) each."""
+    at_lo = x <= low + ACTIVE_ATOL
+    at_hi = ~at_lo & (x >= high - ACTIVE_ATOL)
+    return np.where(at_lo, low, np.where(at_hi, high, x)), at_lo, at_hi
+
+
+def _solve_free(m: NDArray, b: NDArray, x: NDArray, free: NDArray) -> NDArray:
+    """``x`` (one column, (K,)) with its ``free`` values the exact minimiser given the others:
+    M_FF x_F = -(b_F + M_FA x_A), least squares where M_FF is singular."""
+    out = x.copy()
+    if free.any():
+        rhs = -(b[free] + m[np.ix_(free, ~free)] @ x[~free])
+        out[free] = np.linalg.lstsq(m[np.ix_(free, free)], rhs, rcond=None)[0]
     return out
 
 
@@ -322,16 +334,10 @@ def active_set_box_qp(
     out = np.empty_like(p)
     for j in range(p.shape[1]):
         low, high = lo[:, j], hi[:, j]
-        x = np.clip(p[:, j], low, high)
-        at_lo = x <= low + ACTIVE_ATOL
-        at_hi = ~at_lo & (x >= high - ACTIVE_ATOL)
-        x = np.where(at_lo, low, np.where(at_hi, high, x))
+        x, at_lo, at_hi = _on_bounds(p[:, j], low, high)
         for _ in range(max_iter):
             free = ~(at_lo | at_hi)
-            target = x.copy()
-            if free.any():
-                rhs = -(b[free, j] + m[np.ix_(free, ~free)] @ x[~free])
-                target[free] = np.linalg.lstsq(m[np.ix_(free, free)], rhs, rcond=None)[0]
+            target = _solve_free(m, b[:, j], x, free)
             step = target - x
             with np.errstate(divide="ignore", invalid="ignore"):
                 room = np.where(step < 0, (low - x) / step, np.where(step > 0, (high - x) / step,
