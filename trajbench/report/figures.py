@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from trajbench.metrics.catalogue import CATALOGUE, QUANTITIES
 from trajbench.plot import (
@@ -436,6 +436,16 @@ def _marks(comparisons: Comparisons, label: str, metric: str) -> tuple[str, ...]
     return tuple(significance_mark(c.joint(j).p_holm) for j in JOINTS)
 
 
+def _per_trial(series: Sequence[ArrayLike], n: int) -> NDArray[np.float64]:
+    """A points column's values: per group (joint), its values over the run set's trials,
+    shape (G, n), NaN past a group's last value."""
+    values = np.full((len(series), n), np.nan)
+    for g, per_trial in enumerate(series):
+        row = np.asarray(per_trial, dtype=float)
+        values[g, : row.size] = row
+    return values
+
+
 def sd_figure(run_set: RunSet, units: str, comparisons: Comparisons | None = None) -> ReportFigure:
     """The Table 2/3 SDs as per-trial dot plots on linear axes: each trial's value, the mean ±
     SD over the trials, and the paired test's significance mark against the baseline."""
@@ -448,10 +458,8 @@ def sd_figure(run_set: RunSet, units: str, comparisons: Comparisons | None = Non
         scale = spec.display(units)[0]
         by_label = {}
         for label in run_set.labels:
-            values = np.full((len(JOINTS), len(run_set.trials)), np.nan)
-            for j, joint in enumerate(JOINTS):
-                per_trial = run_set.series(label, metric, joint)
-                values[j, : len(per_trial)] = np.asarray(per_trial, dtype=float) * scale
+            values = _per_trial([run_set.series(label, metric, joint) * scale for joint in JOINTS],
+                                len(run_set.trials))  # fmt: skip
             marks = _marks(comparisons, label, metric) if comparisons else ("",) * len(JOINTS)
             by_label[label] = TrialPoints(values, marks)
         panels[spec.labelled(units)] = by_label
@@ -681,9 +689,7 @@ def myoarm_figures(exec_sets: Mapping[str, RunSet]) -> list[ReportFigure]:
             torque: [run_set.series(label, "myo_peak_torque", joint) for joint in JOINTS],
         }  # fmt: skip
         for panel, series in columns.items():
-            values = np.full((len(series), n), np.nan)
-            for g, per_trial in enumerate(series):
-                values[g, : len(per_trial)] = np.asarray(per_trial, dtype=float)
+            values = _per_trial(series, n)
             if np.isfinite(values).any():
                 panels[panel][label] = TrialPoints(values)
     panels = {k: v for k, v in panels.items() if v}
