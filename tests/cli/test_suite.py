@@ -29,6 +29,19 @@ def _suite(shared: Path, out: Path, *extra: str) -> str:
     return result.output
 
 
+def _one_task(shared: Path, out: Path, subject: str, side: str, planners: str, task: str,
+              *extra: str) -> int:  # fmt: skip
+    """Run the suite on one task of one subject's arm; the id of its one experiment."""
+    result = CliRunner().invoke(main, ["suite", "--dataset-dir", str(shared / "ue_adl"),
+                                       "--subjects", subject, "--side", side, "--planners",
+                                       planners, "--tasks", task, *extra, "--out", str(out),
+                                       "--no-progress"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    with ResultsStore(out / "results.sqlite") as store:
+        (eid,) = store.experiments()["id"].astype(int)
+    return int(eid)
+
+
 def test_the_suite_writes_a_leaderboard_and_resumes(shared_data: Path, tmp_path: Path) -> None:
     out = tmp_path / "suite"
     text = _suite(shared_data, out)
@@ -70,14 +83,9 @@ def test_an_unknown_task_is_refused_with_the_known_ids(shared_data: Path, tmp_pa
 
 def test_a_validated_suite_fills_the_tracking_column(shared_data: Path, tmp_path: Path) -> None:
     out = tmp_path / "v"
-    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL003",
-            "--side", "R", "--planners", "quintic,spline", "--tasks", "drinking",
-            "--validate", "mujoco", "--out", str(out), "--no-progress"]  # fmt: skip
-    result = CliRunner().invoke(main, args)
-    assert result.exit_code == 0, result.output
-    with ResultsStore(out / "results.sqlite") as store:
-        (eid,) = store.experiments()["id"].astype(int)
-    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
+    eid = _one_task(shared_data, out, "ADL003", "R", "quintic,spline", "drinking",
+                    "--validate", "mujoco")  # fmt: skip
+    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": eid})
     cell = board.tasks[0].cells[("spline", "tracking_rms")]
     assert cell.n == 5 and cell.mean > 0, cell
 
@@ -86,14 +94,9 @@ def test_a_file_that_is_not_what_its_name_says_is_a_recorded_outcome(
     shared_data: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "c"
-    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL004",
-            "--side", "R", "--planners", "quintic,spline", "--tasks", "comb-hair",
-            "--out", str(out), "--no-progress"]  # fmt: skip
-    result = CliRunner().invoke(main, args)
-    assert result.exit_code == 0, result.output
+    eid = _one_task(shared_data, out, "ADL004", "R", "quintic,spline", "comb-hair")
     with ResultsStore(out / "results.sqlite") as store:
-        (eid,) = store.experiments()["id"].astype(int)
-        runs = store.runs(int(eid))
+        runs = store.runs(eid)
     refused = runs[runs["trial"] == "ADL004/CR1"]
     assert sorted(refused["planner"]) == ["quintic", "spline"]
     assert set(refused["status"]) == {"invalid_input"}
@@ -105,14 +108,8 @@ def test_the_leaderboard_checks_the_claims_and_the_learning_per_task(
     shared_data: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "p"
-    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL001",
-            "--side", "L", "--planners", "quintic,quintic-c4,ppo", "--tasks", "drinking",
-            "--out", str(out), "--no-progress"]  # fmt: skip
-    result = CliRunner().invoke(main, args)
-    assert result.exit_code == 0, result.output
-    with ResultsStore(out / "results.sqlite") as store:
-        (eid,) = store.experiments()["id"].astype(int)
-    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
+    eid = _one_task(shared_data, out, "ADL001", "L", "quintic,quintic-c4,ppo", "drinking")
+    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": eid})
     claims = {c.metric: c for c in board.tasks[0].claims if c.reading.run_set is not None}
     assert set(claims) == {"std_jerk", "std_q", "std_qd"}, "R1 only: nothing was replayed"
     jerk = claims["std_jerk"]
@@ -134,15 +131,9 @@ def test_a_suite_replayed_on_a_plant_family_says_where_tracking_holds(
     shared_data: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "f"
-    args = ["suite", "--dataset-dir", str(shared_data / "ue_adl"), "--subjects", "ADL003",
-            "--side", "R", "--planners", "quintic,quintic-c4,ppo", "--tasks", "drinking",
-            "--validate", "mujoco", "--plants", "2", "--out", str(out),
-            "--no-progress"]  # fmt: skip
-    result = CliRunner().invoke(main, args)
-    assert result.exit_code == 0, result.output
-    with ResultsStore(out / "results.sqlite") as store:
-        (eid,) = store.experiments()["id"].astype(int)
-    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": int(eid)})
+    eid = _one_task(shared_data, out, "ADL003", "R", "quintic,quintic-c4,ppo", "drinking",
+                    "--validate", "mujoco", "--plants", "2")  # fmt: skip
+    board = leaderboard(out / "results.sqlite", {"ue-adl/drinking/v1": eid})
     family = board.tasks[0].family
     assert set(family) == {"quintic-c4", "ppo"}, "quintic is the reference of the comparison"
     counts = re.findall(r"(lower|higher|no clear difference) on (\d)", family["ppo"])
