@@ -33,7 +33,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -221,6 +221,31 @@ def onednn_available() -> bool:
         return False
 
 
+@dataclass(frozen=True)
+class _Layer:
+    """One Linear layer of every seed: its stacked parameters, detached, W (S, out, in) and
+    b (S, out), and each seed's W, Wᵀ and b as views (made once: the stack's storage does not
+    move, and Adam writes in place)."""
+
+    weight: th.Tensor
+    bias: th.Tensor
+    weights: tuple[th.Tensor, ...]
+    transposed: tuple[th.Tensor, ...]
+    biases: tuple[th.Tensor, ...]
+
+    @classmethod
+    def of(cls, weight: th.Tensor, bias: th.Tensor) -> _Layer:
+        """The layer of the stacked parameters ``weight`` (S, out, in) and ``bias`` (S, out)."""
+        weight, bias = weight.detach(), bias.detach()
+        weights = weight.unbind(0)
+        return cls(weight, bias, weights, tuple(w.t() for w in weights), bias.unbind(0))
+
+    def seed(self, s: int) -> _Layer:
+        """The layer of seed ``s`` alone, as a stack of one."""
+        return _Layer(self.weight[s : s + 1], self.bias[s : s + 1], self.weights[s : s + 1],
+                      self.transposed[s : s + 1], self.biases[s : s + 1])  # fmt: skip
+
+
 class _Products:
     """The step's matrix products for every seed at once: y = act(x·Wᵀ + b), g·W and gᵀ·x.
 
@@ -242,8 +267,8 @@ class _Products:
         self.reuse = False
         self._buffers: dict[str, th.Tensor] = {}
 
-    def _large(self, rows: int, cols: int) -> bool:
-        return self.onednn and min(rows, cols) >= _ONEDNN_MIN
+    def _large(self, layer: _Layer) -> bool:
+        return self.onednn and min(layer.weight.shape[1:]) >= _ONEDNN_MIN
 
     def _stack(self, parts: list[th.Tensor], key: str) -> th.Tensor:
         if not self.reuse:
@@ -254,46 +279,41 @@ class _Products:
             buffer = self._buffers[key] = th.empty(shape, dtype=parts[0].dtype)
         return th.stack(parts, out=buffer)
 
-    def linear(
-        self, x: th.Tensor, weight: th.Tensor, bias: th.Tensor, activation: str | None, key: str
-    ) -> th.Tensor:
+    def linear(self, x: th.Tensor, layer: _Layer, activation: str | None, key: str) -> th.Tensor:
         """act(x·Wᵀ + b), activation ``"relu"``, ``"tanh"`` or None, (S, n, in) -> (S, n, out)."""
-        if self._large(weight.shape[1], weight.shape[2]):
+        if self._large(layer):
             attr = activation or "none"
-            return self._stack([_onednn_linear(x[s], weight[s], bias[s], attr)
-                                for s in range(x.shape[0])], f"y:{key}")  # fmt: skip
-        if weight.shape[1] == 1:  # one output (the value): a batched product's bits depend on S
-            y = self._each(lambda x, w, b: th.addmm(b, x, w.t()), f"y:{key}", x, weight, bias)
+            return self._stack([_onednn_linear(xs, w, b, attr) for xs, w, b
+                                in zip(x.unbind(0), layer.weights, layer.biases, strict=True)],
+                               f"y:{key}")  # fmt: skip
+        if layer.weight.shape[1] == 1:  # the value: a batched product's bits would depend on S
+            y = self._stack([th.addmm(b, xs, w) for xs, w, b
+                             in zip(x.unbind(0), layer.transposed, layer.biases, strict=True)],
+                            f"y:{key}")  # fmt: skip
         else:
-            y = th.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+            y = th.baddbmm(layer.bias.unsqueeze(1), x, layer.weight.transpose(1, 2))
         if activation == "relu":
             return y.relu_()
         return y.tanh_() if activation == "tanh" else y
 
-    def input_grad(self, g: th.Tensor, weight: th.Tensor, key: str) -> th.Tensor:
+    def input_grad(self, g: th.Tensor, layer: _Layer, key: str) -> th.Tensor:
         """∂L/∂x = g·W, (S, n, out) -> (S, n, in)."""
-        if self._large(weight.shape[1], weight.shape[2]):
-            return self._stack([_onednn_linear(g[s], weight[s].t(), None, "none")
-                                for s in range(g.shape[0])], f"gx:{key}")  # fmt: skip
-        return th.bmm(g, weight)
+        if self._large(layer):
+            return self._stack([_onednn_linear(gs, wt, None, "none") for gs, wt
+                                in zip(g.unbind(0), layer.transposed, strict=True)],
+                               f"gx:{key}")  # fmt: skip
+        return th.bmm(g, layer.weight)
 
-    def weight_grad(self, g: th.Tensor, x: th.Tensor, key: str) -> th.Tensor:
+    def weight_grad(self, g: th.Tensor, x: th.Tensor, layer: _Layer, key: str) -> th.Tensor:
         """∂L/∂W = gᵀ·x in W's layout, (S, out, in), from g (S, n, out), x (S, n, in)."""
         out, width = g.shape[2], x.shape[2]
-        if self._large(out, width):
-            return self._stack([_onednn_linear(g[s].t(), x[s].t(), None, "none")
-                                for s in range(g.shape[0])], f"gw:{key}")  # fmt: skip
+        if self._large(layer):
+            return self._stack([_onednn_linear(gs.t(), xs.t(), None, "none") for gs, xs
+                                in zip(g.unbind(0), x.unbind(0), strict=True)],
+                               f"gw:{key}")  # fmt: skip
         if width < out:  # a narrow input (the states): (xᵀ·g)ᵀ is the faster product
             return th.bmm(x.transpose(1, 2), g).transpose(1, 2).contiguous()
         return th.bmm(g.transpose(1, 2), x)
-
-    def _each(self, product: Callable[..., th.Tensor], key: str, *args: th.Tensor) -> th.Tensor:
-        """``product`` of each seed's parts of ``args`` (each (S, ...)), stacked: one call a
-        seed, so that a seed's result does not depend on how many seeds the stack holds (a
-        batched product of one output column takes another kernel for one seed than for
-        several)."""
-        return self._stack([product(*(a[s] for a in args)) for s in range(args[0].shape[0])],
-                           key)  # fmt: skip
 
 
 def _onednn_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor | None, attr: str) -> th.Tensor:
@@ -400,6 +420,11 @@ class StackedUpdate:
         self._vf = [prefix[id(m)] for m in vf]
         relu = activation in (None, nn.ReLU)
         self._activation = "relu" if relu else "tanh"
+        self._detached = {name: p.detach() for name, p in self.params.items()}
+        self._layers = {name: _Layer.of(self.params[f"{name}.weight"], self.params[f"{name}.bias"])
+                        for name in [*self._pi, *self._vf, "action_net", "log_std_head",
+                                     "value_net"]}  # fmt: skip
+        self._log_std = self._detached["log_std"]
         self._activation_backward = (_relu_backward if relu
                                      else th.ops.aten.tanh_backward)  # fmt: skip
         self._products = _Products(onednn_available() if onednn is None else onednn)
@@ -412,12 +437,9 @@ class StackedUpdate:
                        if self.params[name][0].numel() % _WHOLE_LANES == 0]  # fmt: skip
         self.reused_passes = 0  # first minibatches that took the rollout's own pass
 
-    def _weights(self, name: str) -> tuple[th.Tensor, th.Tensor]:
-        return self.params[f"{name}.weight"].detach(), self.params[f"{name}.bias"].detach()
-
     def _linear(self, name: str, x: th.Tensor) -> th.Tensor:
         """All seeds' layer ``name``: y = x·Wᵀ + b, x (S, n, in) -> (S, n, out)."""
-        return self._products.linear(x, *self._weights(name), None, name)
+        return self._products.linear(x, self._layers[name], None, name)
 
     def _mlp(self, names: list[str], obs: th.Tensor) -> list[th.Tensor]:
         """Every seed's hidden layers ``names`` on ``obs`` (S, n, obs_dim), each after its
@@ -425,7 +447,7 @@ class StackedUpdate:
         hidden: list[th.Tensor] = []
         h = obs
         for name in names:
-            h = self._products.linear(h, *self._weights(name), self._activation, name)
+            h = self._products.linear(h, self._layers[name], self._activation, name)
             hidden.append(h)
         return hidden
 
@@ -434,7 +456,7 @@ class StackedUpdate:
         with th.no_grad():
             pi, vf = self._mlp(self._pi, obs), self._mlp(self._vf, obs)
             mean = self._linear("action_net", pi[-1])
-            base = self.params["log_std"].detach().unsqueeze(1)
+            base = self._log_std.unsqueeze(1)
             raw = base + self._linear("log_std_head", pi[-1])
             log_std = th.clamp(raw, *self._bounds)
             value = self._linear("value_net", vf[-1]).squeeze(-1)
@@ -449,10 +471,8 @@ class StackedUpdate:
             for s, states in enumerate(obs):
                 h = states.unsqueeze(0)
                 for name in [*self._vf, "value_net"]:
-                    weight, bias = self._weights(name)
                     activation = None if name == "value_net" else self._activation
-                    h = self._products.linear(h, weight[s : s + 1], bias[s : s + 1], activation,
-                                              name)  # fmt: skip
+                    h = self._products.linear(h, self._layers[name].seed(s), activation, name)
                 out.append(h[0, :, 0])
         return out
 
@@ -509,12 +529,12 @@ class StackedUpdate:
         latent = out.pi[-1]
         self._linear_grads("action_net", g_mean, latent, grads)
         self._linear_grads("log_std_head", g_log_std, latent, grads)
-        mean_w, log_std_w = self._weights("action_net")[0], self._weights("log_std_head")[0]
+        mean_w, log_std_w = self._layers["action_net"].weight, self._layers["log_std_head"].weight
         g = th.baddbmm(th.bmm(g_mean, mean_w), g_log_std, log_std_w)
         self._mlp_grads(self._pi, out.obs, out.pi, g, grads)
         g_v = g_value.unsqueeze(-1)
         self._linear_grads("value_net", g_v, out.vf[-1], grads)
-        g = self._products.input_grad(g_v, self._weights("value_net")[0], "value_net")
+        g = self._products.input_grad(g_v, self._layers["value_net"], "value_net")
         self._mlp_grads(self._vf, out.obs, out.vf, g, grads)
         return {name: grads[name] for name in self._order}
 
@@ -522,7 +542,7 @@ class StackedUpdate:
         self, name: str, g: th.Tensor, x: th.Tensor, grads: dict[str, th.Tensor]
     ) -> None:
         """∂L/∂W = gᵀ·x (in W's layout) and ∂L/∂b = Σ g of layer ``name``, g (S, n, out)."""
-        grads[f"{name}.weight"] = self._products.weight_grad(g, x, name)
+        grads[f"{name}.weight"] = self._products.weight_grad(g, x, self._layers[name], name)
         grads[f"{name}.bias"] = g.sum(1)
 
     def _mlp_grads(
@@ -538,7 +558,7 @@ class StackedUpdate:
             g = self._activation_backward(g, hidden[k])
             self._linear_grads(names[k], g, obs if k == 0 else hidden[k - 1], grads)
             if k:
-                g = self._products.input_grad(g, self._weights(names[k])[0], names[k])
+                g = self._products.input_grad(g, self._layers[names[k]], names[k])
 
     def _rows(self, obs: th.Tensor, flat: th.Tensor, first: bool) -> _Pass:
         """The forward pass at the minibatch ``flat`` (:func:`_flat_rows`) of the rollout states
@@ -653,7 +673,7 @@ class StackedUpdate:
         groups = [p.optimizer.param_groups[0] for p in self._policies]
         if self._steps is not None:
             names = [self._order[i] for i in self._whole]
-            _adam(groups[0], [self.params[n].detach() for n in names], [grads[n] for n in names],
+            _adam(groups[0], [self._detached[n] for n in names], [grads[n] for n in names],
                   [self.moments[n][0] for n in names], [self.moments[n][1] for n in names],
                   self._steps)  # fmt: skip
             rest = [i for i in range(len(self._order)) if i not in self._whole]
