@@ -11,7 +11,8 @@ as a user runs it (imports included):
 - ``serial``: this code's default with its figures drawn in the report's own process
   (``TRAJBENCH_REPORT_WORKERS=0``);
 - ``default``: this code's default, the SVG alone (embedded and written), its pooled motion
-  figures and subject sheets drawn by two forked worker processes.
+  figures and subject sheets drawn by two forked worker processes;
+- with ``--workers 1,3``, the default with that many figure workers as well.
 
 Then the start-up of the CLI, ``trajbench --help`` (its imports), of the code as it was and now.
 
@@ -20,7 +21,8 @@ may be shared, and CPU time shows what load did to the wall time), median and mi
 repeats, and the files written; then the default's ratios to the others, from the medians. The
 target: the default at most 0.2x the time of the report as it was.
 
-Run: ``python benchmarks/report.py [--repeats 3] [--planners ...] [--before REV|none]``.
+Run: ``python benchmarks/report.py [--repeats 3] [--planners ...] [--before REV|none]
+[--workers 1]``.
 """
 
 from __future__ import annotations
@@ -158,12 +160,23 @@ def describe_files(out: Path) -> str:
     return f"report.html {size:.1f} MB; figures/: {counts or 'none'}"
 
 
+def _worker_counts(text: str) -> list[int]:
+    """The worker counts of ``--workers`` ("1,3"), each a whole number >= 1."""
+    counts = [part.strip() for part in text.split(",") if part.strip()]
+    if not all(c.isdigit() and int(c) >= 1 for c in counts):
+        sys.exit(f"--workers: comma-separated whole numbers >= 1, got {text!r}")
+    return [int(c) for c in counts]
+
+
 def main() -> None:
     """Make the demo run, time the report variants interleaved, print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3, help="runs of each variant")
     parser.add_argument("--planners", default=PLANNERS, help="planners of the demo run")
     parser.add_argument("--before", default=BEFORE_REV, help="commit of the report as it was")
+    parser.add_argument("--workers", default="",
+                        help="comma-separated figure worker counts to time besides the default's"
+                             " (e.g. 1,3)")  # fmt: skip
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="trajbench-report-bench-"))
@@ -182,6 +195,14 @@ def main() -> None:
         variants.append(Variant("all formats (--formats svg,pdf,png)", every))
         variants.append(Variant("serial (default, TRAJBENCH_REPORT_WORKERS=0)",
                                 [*_cli(), "report", str(demo)], {WORKERS_ENV: "0"}))  # fmt: skip
+        for count in _worker_counts(args.workers):
+            variants.append(
+                Variant(
+                    f"default with {count} figure worker(s)",
+                    [*_cli(), "report", str(demo)],
+                    {WORKERS_ENV: str(count)},
+                )
+            )
         variants.append(Variant("default (SVG)", [*_cli(), "report", str(demo)]))
         helps = [Variant("now", [*_cli(), "--help"])]
         if args.before != "none":
