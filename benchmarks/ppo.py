@@ -25,6 +25,12 @@ each round (targets: stacked at most 1.2x the floor, 0.5x the loop before the st
 in wall and CPU time; ``--compile`` adds torch.compile's cold and warm compile times of the
 step's loss head.
 
+``concurrent`` trains one trial with this code and with an earlier commit's sources
+(``--against``), both at once on one core, round by round, and prints the ratio of their CPU
+times and whether their plans are the same bits: the A/B that holds still on a machine whose
+speed drifts, for versions whose times are close (each sees the other's cache traffic, so it
+is the ratio on a shared core).
+
 ``full-run`` prints the wall time of ``trajbench run --planners ppo --profile paper`` over every
 trial of the dataset with 2 workers, and the peak memory of its processes.
 
@@ -51,6 +57,7 @@ Usage::
     python benchmarks/ppo.py full-run
     taskset -c 1 python benchmarks/ppo.py floor
     taskset -c 1 python benchmarks/ppo.py stacked --rounds 2 --compile
+    taskset -c 1 python benchmarks/ppo.py concurrent --against 31fb2ee --episodes 300
     python benchmarks/ppo.py quality --profile quick --trials 15
     python benchmarks/ppo.py quality --profile paper --trials 2 --sampling random --json out.json
     taskset -c 1 python benchmarks/ppo.py variants --profile quick --trials 6
@@ -790,25 +797,33 @@ BEFORE_STACKED = "fa009c8"
 """The commit of the batched loop before the stacked update: one ``PPO.train`` per seed, and
 the rollouts, rewards and advantages as they were then."""
 
-BEFORE_WORKER = """
-import json, sys, time
+TRAIN_WORKER = """
+import json, os, sys, time
+from dataclasses import replace
 from trajbench.data.datasets import load_dataset, prepare_trial
 from trajbench.planners.ppo import make_config, train
 from trajbench.planners.ppo.training import deterministic_torch
 from trajbench.robot import load_profile
 dataset, index, profile = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-seed, dt = int(sys.argv[4]), float(sys.argv[5])
+seed, dt, episodes, cpu = int(sys.argv[4]), float(sys.argv[5]), int(sys.argv[6]), int(sys.argv[7])
+if cpu >= 0:
+    os.sched_setaffinity(0, {cpu})
 limits = load_profile().limits
 keypoints = prepare_trial(load_dataset(dataset)[index], limits).keypoints
+config = make_config(profile)
+if episodes:
+    config = replace(config, ppo=replace(config.ppo, episodes=episodes))
 with deterministic_torch():
     pass
 start, cpu = time.perf_counter(), time.process_time()
-trained = train(keypoints, limits, config=make_config(profile), seed=seed)
+trained = train(keypoints, limits, config=config, seed=seed)
 wall, cpu = time.perf_counter() - start, time.process_time() - cpu
 print(json.dumps({"wall": wall, "cpu": cpu, "q": trained.trajectory(dt).q.tolist()}))
 """
-"""Trains one trial in a child process on the sources of an earlier commit (``--before``) and
-prints its wall and CPU time of ``train`` and its plan, as one JSON line."""
+"""Trains one trial in a child process (on an earlier commit's sources when they are on its
+``PYTHONPATH``): arguments dataset, trial index, profile, seed, dt, updates a seed (0: the
+profile's) and the CPU to pin it to (-1: as inherited). Prints its wall and CPU time of
+``train`` and its plan, as one JSON line."""
 
 
 def checkout(commit: str, folder: Path) -> Path:
@@ -835,10 +850,10 @@ def checkout(commit: str, folder: Path) -> Path:
 
 
 def _train_before(site: Path, args: argparse.Namespace, seed: int) -> dict[str, Any]:
-    """Train the trial on the earlier sources at ``site`` (:data:`BEFORE_WORKER`)."""
+    """Train the trial on the earlier sources at ``site`` (:data:`TRAIN_WORKER`)."""
     env = os.environ | {"PYTHONPATH": str(site), "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-c", BEFORE_WORKER, args.dataset, str(args.trial_index),
-           args.profile, str(seed), str(args.dt)]  # fmt: skip
+    cmd = [sys.executable, "-c", TRAIN_WORKER, args.dataset, str(args.trial_index),
+           args.profile, str(seed), str(args.dt), "0", "-1"]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False, cwd=site)
     if done.returncode != 0:
         raise SystemExit(f"the loop of {args.before} failed: {done.stderr.strip()[-2000:]}")
@@ -940,6 +955,60 @@ def stacked_speed(args: argparse.Namespace) -> None:
     print(f"at end: {load_note()}")
     if args.compile:
         compile_figures(args, p.episodes * p.n_epochs * -(-p.n_steps // p.batch_size))
+
+
+def concurrent_speed(args: argparse.Namespace) -> None:
+    """This code's training against an earlier commit's, both at once on one core
+    (``concurrent``).
+
+    Round by round, one trial trained by this code and by the sources of ``--against``, each
+    in its own process, started together and pinned to the same CPU (the lowest of this
+    process's affinity). Sharing the core, both see the same drift of the machine's speed, so
+    the ratio of their CPU times holds still where sequential timings move by ±20 % (docs/ppo.md
+    §8.1.1); but each also runs beside the other's cache and memory traffic, so the ratio is
+    that of the shared core, not of a quiet one. It is meant for versions whose times are close:
+    the faster of two runs beside the other for all its time, the slower for part of its, which
+    biases the ratio against the faster. Prints each round's CPU times, their ratio and whether
+    the two plans are the same bits, then the median ratio.
+    """
+    limits = load_profile().limits
+    series = load_dataset(args.dataset)[args.trial_index]
+    keypoints = prepare_trial(series, limits).keypoints
+    seed = int(task_rng(args.seed, keypoints.source, PLANNER).integers(SEED_BOUND))
+    cpu = min(os.sched_getaffinity(0))
+    updates = args.episodes or make_config(args.profile).ppo.episodes
+    print(f"concurrent: {keypoints.source}, profile {args.profile}, {updates} updates a seed, "
+          f"this code and {args.against} at once on CPU {cpu}, {args.rounds} round(s)")  # fmt: skip
+    print(f"at start: {load_note()}; other processes: {other_processes()}")
+    ratios = []
+    with tempfile.TemporaryDirectory(prefix="trajbench-against-") as folder:
+        site = checkout(args.against, Path(folder))
+        command = [sys.executable, "-c", TRAIN_WORKER, args.dataset, str(args.trial_index),
+                   args.profile, str(seed), str(args.dt), str(args.episodes), str(cpu)]  # fmt: skip
+        base = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {
+            "OMP_NUM_THREADS": "1"}  # fmt: skip
+        for r in range(args.rounds):
+            children = {
+                "this": subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                         text=True, env=base, cwd=folder),
+                "against": subprocess.Popen(command, stdout=subprocess.PIPE,
+                                            stderr=subprocess.PIPE, text=True,
+                                            env=base | {"PYTHONPATH": str(site)}, cwd=site),
+            }  # fmt: skip
+            got = {}
+            for name, child in children.items():
+                out, err = child.communicate()
+                if child.returncode != 0:
+                    raise SystemExit(f"the training of {name} failed: {err.strip()[-2000:]}")
+                got[name] = json.loads(out.strip().splitlines()[-1])
+            ratio = got["this"]["cpu"] / got["against"]["cpu"]
+            ratios.append(ratio)
+            same = np.array_equal(np.asarray(got["this"]["q"]), np.asarray(got["against"]["q"]))
+            print(f"  round {r + 1}: this {got['this']['cpu']:6.1f} s, {args.against} "
+                  f"{got['against']['cpu']:6.1f} s CPU; this / {args.against} {ratio:.3f}; "
+                  f"same plan: {same}  {load_note()}", flush=True)  # fmt: skip
+    print(f"median this / {args.against}: {float(np.median(ratios)):.3f} over {len(ratios)} "
+          f"round(s); at end: {load_note()}")  # fmt: skip
 
 
 def _ratios(times: dict[str, float]) -> str:
@@ -1090,6 +1159,13 @@ def main() -> None:
     st.add_argument("--before", default=BEFORE_STACKED,
                     help="the commit whose batched loop is 'before' (default: the one before "
                          "the stacked update)")  # fmt: skip
+    cc = sub.add_parser("concurrent", parents=[common],
+                        help="this code against a commit's, both at once on one core")  # fmt: skip
+    cc.add_argument("--against", default=BEFORE_STACKED, help="the commit to compare with")
+    cc.add_argument("--profile", choices=["quick", "paper"], default="paper")
+    cc.add_argument("--trial-index", type=int, default=0, help="the trial (ADL001/DL1 first)")
+    cc.add_argument("--episodes", type=int, default=0, help="updates a seed (0: the profile's)")
+    cc.add_argument("--rounds", type=int, default=3)
     sub.add_parser("_compile_head", parents=[common], help=argparse.SUPPRESS)
 
     lk = sub.add_parser("_lockstep", parents=[common], help=argparse.SUPPRESS)
@@ -1107,6 +1183,7 @@ def main() -> None:
     commands = {"quality": quality, "targets": targets, "full-run": full_run,
                 "variants": variants, "sampling": sampling_modes, "sensitivity": sensitivity,
                 "clip": clip_readings, "floor": arithmetic_floor, "stacked": stacked_speed,
+                "concurrent": concurrent_speed,
                 "_train": train_worker, "_lockstep": lockstep_worker,
                 "_compile_head": compile_head_worker}  # fmt: skip
     commands[args.command](args)
