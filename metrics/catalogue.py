@@ -301,6 +301,8 @@ MYO_MUSCLE_GROUPS: dict[str, tuple[str, ...]] = {
     "shoulder": MYO_SHOULDER_MUSCLES,
 }
 """The muscle groups the musculoskeletal replay summarises (``myo_*_GROUP`` metrics)."""
+MYO_GROUP_NAMES: dict[str, str] = {"elbow_flexors": "elbow flexors", "shoulder": "shoulder muscles"}
+"""Each muscle group's name in labels and figures."""
 
 _MYO_VEL = (0.05, 1e-4, LOWER)  # [m/s]: a slower stretch is gentler (spasticity is
 # a velocity-dependent resistance to stretch)
@@ -317,10 +319,10 @@ _MYOARM: tuple[MetricSpec, ...] = (
            f"the largest lengthening velocity of any of {', '.join(MYO_MUSCLE_GROUPS[g])}",
            "Stretch velocity: the rate of lengthening of a muscle-tendon unit on myoArm (its"
            " shortening counts as 0); spastic muscles resist fast stretch.")
-      for g, w in (("elbow_flexors", "elbow flexors"), ("shoulder", "shoulder muscles"))),
+      for g, w in MYO_GROUP_NAMES.items()),
     *(_myo(f"myo_rms_stretch_vel_{g}", "m/s", _MYO_VEL, f"RMS stretch velocity, {w}", "all",
            "RMS over the group's muscles of each muscle's RMS lengthening velocity")
-      for g, w in (("elbow_flexors", "elbow flexors"), ("shoulder", "shoulder muscles"))),
+      for g, w in MYO_GROUP_NAMES.items()),
     *(m for muscle in (*MYO_ELBOW_FLEXORS, *MYO_SHOULDER_MUSCLES) for m in (
         _myo(f"myo_peak_stretch_vel_{muscle}", "m/s", _MYO_VEL, f"{muscle} peak stretch velocity",
              "all", "the largest lengthening velocity over the motion"),

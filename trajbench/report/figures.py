@@ -30,7 +30,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
-from trajbench.metrics.catalogue import CATALOGUE, QUANTITIES
+from trajbench.metrics.catalogue import CATALOGUE, MYO_GROUP_NAMES, QUANTITIES
 from trajbench.plot import (
     Band,
     BandRow,
@@ -667,11 +667,6 @@ def tracking_figures(
 MYOARM_SOURCE = "myoarm"
 """The execution source of the musculoskeletal replay (``--validate myoarm``)."""
 
-MYOARM_STRETCH_GROUPS: tuple[tuple[str, str], ...] = (
-    ("elbow_flexors", "elbow flexors"), ("shoulder", "shoulder muscles"),
-)  # fmt: skip
-"""The muscle groups of the stretch panel: (metric suffix, tick label)."""
-
 
 def myoarm_figures(exec_sets: Mapping[str, RunSet]) -> list[ReportFigure]:
     """The myoArm replay per trial, when it ran: each muscle group's peak stretch velocity
@@ -685,7 +680,7 @@ def myoarm_figures(exec_sets: Mapping[str, RunSet]) -> list[ReportFigure]:
     for label in run_set.labels:
         columns = {
             stretch: [run_set.series(label, f"myo_peak_stretch_vel_{g}", "all") * 1e3
-                      for g, _ in MYOARM_STRETCH_GROUPS],
+                      for g in MYO_GROUP_NAMES],
             torque: [run_set.series(label, "myo_peak_torque", joint) for joint in JOINTS],
         }  # fmt: skip
         for panel, series in columns.items():
@@ -695,7 +690,7 @@ def myoarm_figures(exec_sets: Mapping[str, RunSet]) -> list[ReportFigure]:
     panels = {k: v for k, v in panels.items() if v}
     if not panels:
         return []
-    groups = {stretch: [name for _, name in MYOARM_STRETCH_GROUPS]}
+    groups = {stretch: list(MYO_GROUP_NAMES.values())}
     caption = (
         f"The plans replayed on MyoSuite's myoArm, per trial of its run set ({n} trials): the"
         " peak stretch (lengthening) velocity of the elbow flexors (biceps, long and short"
