@@ -261,8 +261,13 @@ def box_qp_residual(m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray
     proj = np.where(at_lo & at_hi, 0.0, grad)
     proj = np.where(at_lo & ~at_hi, np.minimum(proj, 0.0), proj)
     proj = np.where(at_hi & ~at_lo, np.maximum(proj, 0.0), proj)
-    scale = np.abs(m) @ np.abs(p) + np.abs(b) + 1.0
-    return float(np.max(np.abs(proj) / scale))
+    return float(np.max(np.abs(proj) / _gradient_scale(m, b, p)))
+
+
+def _gradient_scale(m: NDArray, b: NDArray, p: NDArray) -> NDArray:
+    """|M|·|p| + |b| + 1, the size of the gradient's terms that the box QP's residual and
+    multipliers are relative to, the shape of ``b``."""
+    return np.abs(m) @ np.abs(p) + np.abs(b) + 1.0
 
 
 def polish_box_qp(m: NDArray, b: NDArray, p: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
@@ -352,8 +357,8 @@ def active_set_box_qp(
                 continue
             x = target
             grad = m @ x + b[:, j]
-            scale = np.abs(m) @ np.abs(x) + np.abs(b[:, j]) + 1.0
-            multiplier = np.where(at_lo, grad, np.where(at_hi, -grad, np.inf)) / scale
+            signed = np.where(at_lo, grad, np.where(at_hi, -grad, np.inf))
+            multiplier = signed / _gradient_scale(m, b[:, j], x)
             worst = int(np.argmin(multiplier))
             if multiplier[worst] >= -ACTIVE_SET_TOL:
                 break
