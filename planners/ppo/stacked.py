@@ -235,8 +235,8 @@ class _Layer:
 
     @classmethod
     def of(cls, weight: th.Tensor, bias: th.Tensor) -> _Layer:
-        """The layer of the stacked parameters ``weight`` (S, out, in) and ``bias`` (S, out)."""
-        weight, bias = weight.detach(), bias.detach()
+        """The layer of the detached stacked parameters ``weight`` (S, out, in) and ``bias``
+        (S, out)."""
         weights = weight.unbind(0)
         return cls(weight, bias, weights, tuple(w.t() for w in weights), bias.unbind(0))
 
@@ -421,10 +421,10 @@ class StackedUpdate:
         relu = activation in (None, nn.ReLU)
         self._activation = "relu" if relu else "tanh"
         self._detached = {name: p.detach() for name, p in self.params.items()}
-        self._layers = {name: _Layer.of(self.params[f"{name}.weight"], self.params[f"{name}.bias"])
+        self._layers = {name: _Layer.of(self._detached[f"{name}.weight"],
+                                        self._detached[f"{name}.bias"])
                         for name in [*self._pi, *self._vf, "action_net", "log_std_head",
                                      "value_net"]}  # fmt: skip
-        self._log_std = self._detached["log_std"]
         self._activation_backward = (_relu_backward if relu
                                      else th.ops.aten.tanh_backward)  # fmt: skip
         self._products = _Products(onednn_available() if onednn is None else onednn)
@@ -456,7 +456,7 @@ class StackedUpdate:
         with th.no_grad():
             pi, vf = self._mlp(self._pi, obs), self._mlp(self._vf, obs)
             mean = self._linear("action_net", pi[-1])
-            base = self._log_std.unsqueeze(1)
+            base = self._detached["log_std"].unsqueeze(1)
             raw = base + self._linear("log_std_head", pi[-1])
             log_std = th.clamp(raw, *self._bounds)
             value = self._linear("value_net", vf[-1]).squeeze(-1)
